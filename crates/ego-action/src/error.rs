@@ -1,0 +1,113 @@
+//! Errors of the action language.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::PathBuf;
+
+/// Anything that can go wrong in this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Model output that is not a valid action sequence.
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+    /// A keyword file that is not valid TOML or has unknown fields.
+    #[error("invalid keyword file {path}: {source}")]
+    KeywordFile {
+        /// The file.
+        path: PathBuf,
+        /// What TOML said.
+        source: Box<toml::de::Error>,
+    },
+    /// A keyword file entry that cannot be used.
+    #[error("invalid keyword in {path}: {message}")]
+    InvalidKeyword {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A file that could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// An action JSON object that does not describe a valid action.
+    #[error("invalid action JSON: {0}")]
+    Json(String),
+}
+
+/// The result type of this crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Why a phrase of model output could not be read, and where.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{kind} in `{fragment}` at bytes {}..{}", span.start, span.end)]
+pub struct ParseError {
+    /// What was wrong.
+    pub kind: ParseErrorKind,
+    /// Byte range of the offending phrase in the input.
+    pub span: Range<usize>,
+    /// The offending phrase.
+    pub fragment: String,
+}
+
+/// The kinds of parse error.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParseErrorKind {
+    /// The input holds no action at all.
+    Empty,
+    /// An SLA without a magnitude (`Turn left`).
+    MissingMagnitude,
+    /// An SLA whose magnitude is not a number (`Turn left some degrees`).
+    UnreadableMagnitude,
+    /// A magnitude that is infinite or not a number.
+    NonFinite,
+    /// A magnitude beyond the configured limit.
+    OutOfRange {
+        /// The magnitude, in degrees or metres.
+        value: f64,
+        /// The limit, in the same unit.
+        limit: f64,
+        /// `degrees` or `meters`.
+        unit: &'static str,
+    },
+    /// A unit of the wrong dimension (`Turn left 3 meters`).
+    WrongUnit {
+        /// The unit as written.
+        unit: String,
+        /// `degrees` or `meters`.
+        expected: &'static str,
+    },
+    /// Text after the magnitude and unit that is not part of the action.
+    TrailingText(String),
+    /// A direction this SLA does not have (`Look left`: the head only pitches).
+    UnsupportedDirection(String),
+    /// A quote that is never closed.
+    UnterminatedQuote,
+    /// A speech action with nothing to say.
+    EmptyUtterance,
+}
+
+impl fmt::Display for ParseErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParseErrorKind::Empty => f.write_str("no action"),
+            ParseErrorKind::MissingMagnitude => f.write_str("missing magnitude"),
+            ParseErrorKind::UnreadableMagnitude => f.write_str("unreadable magnitude"),
+            ParseErrorKind::NonFinite => f.write_str("non-finite magnitude"),
+            ParseErrorKind::OutOfRange { value, limit, unit } => {
+                write!(f, "magnitude {value} {unit} beyond the limit of {limit} {unit}")
+            }
+            ParseErrorKind::WrongUnit { unit, expected } => {
+                write!(f, "unit `{unit}` where {expected} are expected")
+            }
+            ParseErrorKind::TrailingText(t) => write!(f, "unexpected text `{t}` after the magnitude"),
+            ParseErrorKind::UnsupportedDirection(d) => write!(f, "unsupported direction `{d}`"),
+            ParseErrorKind::UnterminatedQuote => f.write_str("unterminated quote"),
+            ParseErrorKind::EmptyUtterance => f.write_str("speech without an utterance"),
+        }
+    }
+}

@@ -1,0 +1,286 @@
+//! Keyword routing of natural language actions, extendable from TOML.
+//!
+//! The paper routes NLAs by keyword triggers: speech keywords go to
+//! text-to-speech, interaction keywords to preset motions, everything else to
+//! the manipulation policy. A user file extends (or replaces) the defaults:
+//!
+//! ```toml
+//! # extend_defaults = true        # false: use only what this file lists
+//! stop = ["halt"]                 # whole-phrase matches
+//!
+//! [[speech]]
+//! keyword = "shout"               # matched at the start of the phrase
+//! quoted = true                   # only when a quoted utterance follows
+//!
+//! [[preset]]
+//! keyword = "high five"
+//! preset = "high_five"
+//! ```
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+
+/// A speech trigger.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeechKeyword {
+    /// Words the phrase starts with (case-insensitive), e.g. `ask`.
+    pub keyword: String,
+    /// The verb recorded in the action; defaults to the keyword's first word.
+    #[serde(default)]
+    pub verb: Option<String>,
+    /// Match only when a quoted utterance follows (as for `say "..."`, so that
+    /// `Say hi to the boy` stays a preset interaction).
+    #[serde(default)]
+    pub quoted: bool,
+}
+
+/// A preset-interaction trigger.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PresetKeyword {
+    /// Words the phrase starts with (case-insensitive), e.g. `shake hands`.
+    pub keyword: String,
+    /// The preset's identifier, e.g. `shake_hands`.
+    pub preset: String,
+}
+
+/// The keyword table that routes NLAs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeywordTable {
+    stop: Vec<String>,
+    speech: Vec<SpeechKeyword>,
+    preset: Vec<PresetKeyword>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct KeywordFile {
+    #[serde(default = "yes")]
+    extend_defaults: bool,
+    #[serde(default)]
+    stop: Vec<String>,
+    #[serde(default)]
+    speech: Vec<SpeechKeyword>,
+    #[serde(default)]
+    preset: Vec<PresetKeyword>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// What a phrase was classified as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Class<'t> {
+    Stop,
+    /// Speech: the verb and the byte length of the matched keyword.
+    Speech { verb: &'t str, keyword_len: usize },
+    Preset(&'t str),
+    Manipulation,
+}
+
+impl Default for KeywordTable {
+    fn default() -> KeywordTable {
+        let speech = |k: &str, quoted: bool| SpeechKeyword { keyword: k.into(), verb: None, quoted };
+        let preset = |k: &str, p: &str| PresetKeyword { keyword: k.into(), preset: p.into() };
+        KeywordTable {
+            stop: vec!["stop and no action".into(), "stop".into()],
+            speech: vec![
+                speech("speak", false),
+                speech("ask", false),
+                speech("tell", false),
+                speech("say", true),
+            ],
+            preset: vec![
+                preset("say hi", "say_hi"),
+                preset("say hello", "say_hi"),
+                preset("greet", "say_hi"),
+                preset("wave", "wave"),
+                preset("shake hands", "shake_hands"),
+                preset("shake hand", "shake_hands"),
+                preset("confirm", "confirm"),
+                preset("deny", "deny"),
+                preset("nod", "nod"),
+            ],
+        }
+    }
+}
+
+impl KeywordTable {
+    /// A table from TOML text; `origin` names the source in errors.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<KeywordTable> {
+        let file: KeywordFile = toml::from_str(text)
+            .map_err(|source| Error::KeywordFile { path: origin.to_path_buf(), source: Box::new(source) })?;
+        let mut table = if file.extend_defaults {
+            KeywordTable::default()
+        } else {
+            KeywordTable { stop: Vec::new(), speech: Vec::new(), preset: Vec::new() }
+        };
+        let invalid = |what: &str, value: &str| Error::InvalidKeyword {
+            path: origin.to_path_buf(),
+            message: format!("{what} {value:?} must hold at least one letter or digit"),
+        };
+        for s in file.stop {
+            let n = normalize(&s);
+            if n.is_empty() {
+                return Err(invalid("stop keyword", &s));
+            }
+            table.stop.push(n);
+        }
+        for mut s in file.speech {
+            s.keyword = normalize(&s.keyword);
+            if s.keyword.is_empty() {
+                return Err(invalid("speech keyword", &s.keyword));
+            }
+            table.speech.push(s);
+        }
+        for mut p in file.preset {
+            p.keyword = normalize(&p.keyword);
+            if p.keyword.is_empty() || p.preset.trim().is_empty() {
+                return Err(invalid("preset keyword", &p.keyword));
+            }
+            table.preset.push(p);
+        }
+        Ok(table)
+    }
+
+    /// A table from a TOML file.
+    pub fn from_file(path: &Path) -> Result<KeywordTable> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        KeywordTable::from_toml_str(&text, path)
+    }
+
+    /// The whole-phrase stop keywords.
+    pub fn stop_keywords(&self) -> &[String] {
+        &self.stop
+    }
+
+    /// The speech triggers.
+    pub fn speech_keywords(&self) -> &[SpeechKeyword] {
+        &self.speech
+    }
+
+    /// The preset triggers.
+    pub fn preset_keywords(&self) -> &[PresetKeyword] {
+        &self.preset
+    }
+
+    /// Whether `phrase` starts with any trigger of this table (used to decide
+    /// where `, ` and ` and ` separate two actions).
+    pub(crate) fn starts_any(&self, phrase: &str) -> bool {
+        let n = normalize(phrase);
+        self.stop.iter().any(|k| starts_with_word(&n, k))
+            || self.speech.iter().any(|k| starts_with_word(&n, &k.keyword))
+            || self.preset.iter().any(|k| starts_with_word(&n, &k.keyword))
+    }
+
+    /// Classifies an NLA phrase (already trimmed, not an SLA).
+    pub(crate) fn classify(&self, phrase: &str) -> Class<'_> {
+        let n = normalize(phrase);
+        if self.stop.iter().any(|k| *k == n) {
+            return Class::Stop;
+        }
+        let mut best: Option<(usize, Class<'_>)> = None;
+        for s in &self.speech {
+            if starts_with_word(&n, &s.keyword) && (!s.quoted || has_quote(phrase)) {
+                let len = s.keyword.len();
+                if best.is_none_or(|(l, _)| len > l) {
+                    let verb = s.verb.as_deref().unwrap_or_else(|| first_word(&s.keyword));
+                    best = Some((len, Class::Speech { verb, keyword_len: len }));
+                }
+            }
+        }
+        for p in &self.preset {
+            let len = p.keyword.len();
+            if starts_with_word(&n, &p.keyword) && best.is_none_or(|(l, _)| len > l) {
+                best = Some((len, Class::Preset(&p.preset)));
+            }
+        }
+        best.map_or(Class::Manipulation, |(_, c)| c)
+    }
+}
+
+/// ASCII-lowercased, white space collapsed to single spaces, trimmed.
+pub(crate) fn normalize(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for w in s.split_whitespace() {
+        if !out.is_empty() {
+            out.push(' ');
+        }
+        out.push_str(&w.to_ascii_lowercase());
+    }
+    out
+}
+
+fn starts_with_word(normalized: &str, keyword: &str) -> bool {
+    normalized.starts_with(keyword)
+        && normalized[keyword.len()..].chars().next().is_none_or(|c| !c.is_alphanumeric())
+        && !keyword.is_empty()
+}
+
+fn first_word(s: &str) -> &str {
+    s.split(' ').next().unwrap_or(s)
+}
+
+pub(crate) fn is_quote(c: char) -> bool {
+    matches!(c, '"' | '\u{201c}' | '\u{201d}')
+}
+
+fn has_quote(s: &str) -> bool {
+    s.chars().any(|c| is_quote(c) || matches!(c, '\'' | '\u{2018}' | '\u{2019}'))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_routes() {
+        let t = KeywordTable::default();
+        assert_eq!(t.classify("Stop and no action"), Class::Stop);
+        assert_eq!(t.classify("STOP"), Class::Stop);
+        assert_eq!(t.classify("Stop the fan"), Class::Manipulation);
+        assert_eq!(t.classify("Say hi to the boy"), Class::Preset("say_hi"));
+        assert!(matches!(t.classify("Say \"hi\""), Class::Speech { verb: "say", .. }));
+        assert!(matches!(t.classify("Ask \"Where?\""), Class::Speech { verb: "ask", .. }));
+        assert_eq!(t.classify("Shake hands with the man"), Class::Preset("shake_hands"));
+        assert_eq!(t.classify("Confirm with the woman in front of you"), Class::Preset("confirm"));
+        assert_eq!(t.classify("Asking is fine"), Class::Manipulation);
+        assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
+    }
+
+    #[test]
+    fn toml_extends_defaults() {
+        let t = KeywordTable::from_toml_str(
+            "stop = [\"halt\"]\n[[preset]]\nkeyword = \"High  Five\"\npreset = \"high_five\"\n",
+            Path::new("k.toml"),
+        )
+        .unwrap();
+        assert_eq!(t.classify("halt"), Class::Stop);
+        assert_eq!(t.classify("High five the kid"), Class::Preset("high_five"));
+        assert_eq!(t.classify("Wave to the man"), Class::Preset("wave"));
+    }
+
+    #[test]
+    fn toml_can_replace_defaults() {
+        let t = KeywordTable::from_toml_str("extend_defaults = false\nstop = [\"halt\"]\n", Path::new("k.toml"))
+            .unwrap();
+        assert_eq!(t.classify("Wave to the man"), Class::Manipulation);
+        assert_eq!(t.classify("stop"), Class::Manipulation);
+    }
+
+    #[test]
+    fn toml_errors_name_the_file() {
+        let e = KeywordTable::from_toml_str("stop = 3", Path::new("conf/k.toml")).unwrap_err();
+        assert!(e.to_string().contains("conf/k.toml"), "{e}");
+        let e = KeywordTable::from_toml_str("colour = 1", Path::new("k.toml")).unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+        let e = KeywordTable::from_toml_str("stop = [\"  \"]", Path::new("k.toml")).unwrap_err();
+        assert!(e.to_string().contains("k.toml"), "{e}");
+    }
+}

@@ -1,0 +1,635 @@
+//! The parser from raw model output to actions.
+//!
+//! Accepted forms, beyond the canonical ones:
+//! - separators `;`, newlines and ` and then ` always; `, ` and ` and ` where
+//!   one side is a structured action or the right side starts with `then` or a
+//!   keyword of the table (so `Place the plate on the desk, next to the cup`
+//!   stays one manipulation command). Separators inside double quotes
+//!   (straight or curly) never split.
+//! - leading phrases (`The next action is`, `Next action:`, `Actions:`, …),
+//!   list markers (`- `, `1. `), leading `then` / `and`, trailing periods,
+//!   any letter case, surrounding white space;
+//! - magnitudes as integers, decimals or with an exponent, with or without a
+//!   space before the unit, in degrees (degree, degrees, deg, °), radians,
+//!   metres (meter(s), metre(s), m), centimetres (centimeter(s), cm) or
+//!   millimetres; a bare number is degrees or metres; a negative magnitude flips
+//!   the direction; `by`/`for` after the direction is skipped;
+//! - aliases `Move left/right d` and `Sidewalk left d`/`Strafe left d` for the
+//!   sidewalk, `Move back d` for backward.
+//!
+//! A phrase that starts like an SLA (`Turn left`, `Move forward`, …) must carry
+//! a readable magnitude, or it is an error naming its byte range: it is never
+//! passed on as a manipulation command.
+
+use std::ops::Range;
+use std::sync::LazyLock;
+
+use crate::action::{Action, Interaction, Manipulation, Speech};
+use crate::error::{ParseError, ParseErrorKind};
+use crate::keywords::{Class, KeywordTable, is_quote};
+use crate::motion::{Motion, MotionKind};
+
+/// Parser settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParseOptions {
+    /// Largest magnitude of one angular action, degrees (default 360).
+    pub max_degrees: f64,
+    /// Largest magnitude of one linear action, metres (default 5).
+    pub max_meters: f64,
+    /// The NLA keyword table.
+    pub keywords: KeywordTable,
+}
+
+impl Default for ParseOptions {
+    fn default() -> ParseOptions {
+        ParseOptions { max_degrees: 360.0, max_meters: 5.0, keywords: KeywordTable::default() }
+    }
+}
+
+/// One parsed action with the byte range of its phrase in the input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parsed {
+    /// The action.
+    pub action: Action,
+    /// Where its phrase stands in the input.
+    pub span: Range<usize>,
+}
+
+static DEFAULT_OPTIONS: LazyLock<ParseOptions> = LazyLock::new(ParseOptions::default);
+
+/// Parses model output with the default options.
+pub fn parse(text: &str) -> Result<Vec<Action>, ParseError> {
+    parse_with(text, &DEFAULT_OPTIONS)
+}
+
+/// Parses model output with the given options.
+pub fn parse_with(text: &str, options: &ParseOptions) -> Result<Vec<Action>, ParseError> {
+    Ok(parse_spanned(text, options)?.into_iter().map(|p| p.action).collect())
+}
+
+/// Parses model output, keeping each action's byte range.
+pub fn parse_spanned(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, ParseError> {
+    let start = skip_lead_phrases(text);
+    let segments = split_hard(text, start)?;
+    let mut out = Vec::new();
+    for seg in segments {
+        let mut s = seg.range.start;
+        for &(p, len) in &seg.soft {
+            let left = clean(text, s..p);
+            if left.is_empty() {
+                continue;
+            }
+            let right = clean(text, p + len..seg.range.end);
+            if sla_head(&text[left.clone()]).is_some() || starts_action(&text[right], options) {
+                push_phrase(text, left, options, &mut out)?;
+                s = p + len;
+            }
+        }
+        let last = clean(text, s..seg.range.end);
+        if !last.is_empty() {
+            push_phrase(text, last, options, &mut out)?;
+        }
+    }
+    if out.is_empty() {
+        return Err(error(text, 0..text.len(), ParseErrorKind::Empty));
+    }
+    Ok(out)
+}
+
+fn error(text: &str, span: Range<usize>, kind: ParseErrorKind) -> ParseError {
+    ParseError { kind, fragment: text[span.clone()].to_string(), span }
+}
+
+const LEAD_PHRASES: [&str; 12] = [
+    "the next actions are",
+    "the next action is",
+    "next actions",
+    "next action",
+    "next step",
+    "actions",
+    "action",
+    "answer",
+    "output",
+    "assistant",
+    "response",
+    "the action is",
+];
+
+/// Byte offset after any leading phrases such as `Next action:`.
+fn skip_lead_phrases(text: &str) -> usize {
+    let mut i = 0;
+    loop {
+        let rest = &text[i..];
+        let trimmed = rest.trim_start();
+        let at = i + (rest.len() - trimmed.len());
+        let mut advanced = false;
+        for p in LEAD_PHRASES {
+            if trimmed.len() >= p.len() && trimmed.as_bytes()[..p.len()].eq_ignore_ascii_case(p.as_bytes()) {
+                let after = &trimmed[p.len()..];
+                // "action" alone must end in a colon ("Action: ..."), the long
+                // phrases may be followed by white space or a colon.
+                let colon = after.trim_start().starts_with(':');
+                let long = p.contains(' ') && after.starts_with(|c: char| c.is_whitespace() || c == ':');
+                if colon || long {
+                    let after_ws = after.trim_start();
+                    let after_colon = after_ws.strip_prefix(':').unwrap_or(after_ws);
+                    i = text.len() - after_colon.len();
+                    advanced = true;
+                    break;
+                }
+            }
+        }
+        if !advanced {
+            return at;
+        }
+    }
+}
+
+struct HardSegment {
+    range: Range<usize>,
+    /// Candidate soft separators: (byte position, length).
+    soft: Vec<(usize, usize)>,
+}
+
+/// Splits at `;`, newlines and ` and then ` outside quotes, recording `, ` and
+/// ` and ` as soft candidates.
+fn split_hard(text: &str, start: usize) -> Result<Vec<HardSegment>, ParseError> {
+    let bytes = text.as_bytes();
+    let mut segments = Vec::new();
+    let mut seg_start = start;
+    let mut soft = Vec::new();
+    let mut quote_open: Option<usize> = None;
+    let mut i = start;
+    while i < bytes.len() {
+        let c = text[i..].chars().next().unwrap_or(' ');
+        if is_quote(c) {
+            quote_open = if quote_open.is_some() { None } else { Some(i) };
+            i += c.len_utf8();
+            continue;
+        }
+        if quote_open.is_none() {
+            let hard = match bytes[i] {
+                b';' | b'\n' | b'\r' => Some(1),
+                b' ' if ascii_prefix(&bytes[i..], b" and then ") => Some(10),
+                _ => None,
+            };
+            if let Some(len) = hard {
+                segments.push(HardSegment { range: seg_start..i, soft: std::mem::take(&mut soft) });
+                i += len;
+                seg_start = i;
+                continue;
+            }
+            if ascii_prefix(&bytes[i..], b", ") {
+                soft.push((i, 2));
+            } else if ascii_prefix(&bytes[i..], b" and ") {
+                soft.push((i, 5));
+            }
+        }
+        i += c.len_utf8();
+    }
+    if let Some(q) = quote_open {
+        return Err(error(text, q..text.len(), ParseErrorKind::UnterminatedQuote));
+    }
+    segments.push(HardSegment { range: seg_start..text.len(), soft });
+    Ok(segments)
+}
+
+fn ascii_prefix(bytes: &[u8], prefix: &[u8]) -> bool {
+    bytes.len() >= prefix.len() && bytes[..prefix.len()].eq_ignore_ascii_case(prefix)
+}
+
+/// Trims white space, list markers, leading connectives and trailing periods.
+fn clean(text: &str, range: Range<usize>) -> Range<usize> {
+    let (mut a, mut b) = (range.start, range.end);
+    loop {
+        let before = (a, b);
+        let s = &text[a..b];
+        let t = s.trim_start();
+        a += s.len() - t.len();
+        let s = &text[a..b];
+        b = a + s.trim_end().len();
+        let s = &text[a..b];
+        if let Some(stripped) = strip_lead(s) {
+            a = b - stripped.len();
+        }
+        let s = &text[a..b];
+        b = a + s.trim_end_matches(['.', ',']).len();
+        if (a, b) == before {
+            return a..b;
+        }
+    }
+}
+
+/// The phrase without one leading list marker or connective, if it has one.
+fn strip_lead(s: &str) -> Option<&str> {
+    for marker in ["- ", "* ", "\u{2022} "] {
+        if let Some(rest) = s.strip_prefix(marker) {
+            return Some(rest);
+        }
+    }
+    let digits = s.bytes().take_while(u8::is_ascii_digit).count();
+    if digits > 0 && digits < 4 {
+        let rest = &s[digits..];
+        if let Some(r) = rest.strip_prefix(". ").or_else(|| rest.strip_prefix(") ")) {
+            return Some(r);
+        }
+    }
+    for word in ["and then", "then", "and", "next", "finally"] {
+        if s.len() > word.len() && s.as_bytes()[..word.len()].eq_ignore_ascii_case(word.as_bytes()) {
+            let rest = &s[word.len()..];
+            if rest.starts_with(|c: char| c.is_whitespace() || c == ',') {
+                return Some(rest.trim_start_matches(',').trim_start());
+            }
+        }
+    }
+    None
+}
+
+/// Whether a (cleaned) phrase starts a new action: an SLA, `then`, or a keyword.
+fn starts_action(phrase: &str, options: &ParseOptions) -> bool {
+    sla_head(phrase).is_some() || options.keywords.starts_any(phrase)
+}
+
+/// The head of an SLA-shaped phrase: its kind (or an unsupported direction)
+/// and the byte offset where the magnitude starts.
+fn sla_head(phrase: &str) -> Option<(Result<MotionKind, String>, usize)> {
+    let (w1, e1) = letters(phrase, 0)?;
+    let after = &phrase[e1..];
+    let ws = after.len() - after.trim_start().len();
+    if ws == 0 {
+        return None;
+    }
+    let (w2, e2) = letters(phrase, e1 + ws)?;
+    let w1 = w1.to_ascii_lowercase();
+    let w2 = w2.to_ascii_lowercase();
+    let kind = match (w1.as_str(), w2.as_str()) {
+        ("turn", "left") => Ok(MotionKind::TurnLeft),
+        ("turn", "right") => Ok(MotionKind::TurnRight),
+        ("look", "up") => Ok(MotionKind::LookUp),
+        ("look", "down") => Ok(MotionKind::LookDown),
+        ("look", "left" | "right") => Err(w2),
+        ("move", "forward" | "forwards" | "ahead") => Ok(MotionKind::MoveForward),
+        ("move", "backward" | "backwards" | "back") => Ok(MotionKind::MoveBackward),
+        ("move" | "sidewalk" | "strafe" | "sidestep", "left") | ("left", "sidewalk" | "sidestep") => {
+            Ok(MotionKind::SidewalkLeft)
+        }
+        ("move" | "sidewalk" | "strafe" | "sidestep", "right") | ("right", "sidewalk" | "sidestep") => {
+            Ok(MotionKind::SidewalkRight)
+        }
+        ("rise", "up") => Ok(MotionKind::RiseUp),
+        ("lower", "down") => Ok(MotionKind::LowerDown),
+        _ => return None,
+    };
+    Some((kind, e2))
+}
+
+/// The run of ASCII letters starting at `at`, and where it ends.
+fn letters(s: &str, at: usize) -> Option<(&str, usize)> {
+    let n = s[at..].bytes().take_while(u8::is_ascii_alphabetic).count();
+    if n == 0 {
+        return None;
+    }
+    let end = at + n;
+    // A word must end at a non-letter (ASCII letters are checked above; a
+    // non-ASCII letter glued on, as in "lefté", makes it another word).
+    if s[end..].chars().next().is_some_and(char::is_alphabetic) {
+        return None;
+    }
+    Some((&s[at..end], end))
+}
+
+fn push_phrase(
+    text: &str,
+    span: Range<usize>,
+    options: &ParseOptions,
+    out: &mut Vec<Parsed>,
+) -> Result<(), ParseError> {
+    let phrase = &text[span.clone()];
+    let action = match sla_head(phrase) {
+        Some((Ok(kind), end)) => {
+            let motion = parse_magnitude(kind, &phrase[end..], options)
+                .map_err(|kind| error(text, span.clone(), kind))?;
+            Action::Motion(motion)
+        }
+        Some((Err(direction), _)) => {
+            return Err(error(text, span, ParseErrorKind::UnsupportedDirection(direction)));
+        }
+        None => parse_nla(phrase, options).map_err(|kind| error(text, span.clone(), kind))?,
+    };
+    out.push(Parsed { action, span });
+    Ok(())
+}
+
+const ANGULAR_UNITS: [(&str, f64); 10] = [
+    ("", 1.0),
+    ("degree", 1.0),
+    ("degrees", 1.0),
+    ("deg", 1.0),
+    ("degs", 1.0),
+    ("\u{b0}", 1.0),
+    ("rad", 180.0 / std::f64::consts::PI),
+    ("rads", 180.0 / std::f64::consts::PI),
+    ("radian", 180.0 / std::f64::consts::PI),
+    ("radians", 180.0 / std::f64::consts::PI),
+];
+
+const LINEAR_UNITS: [(&str, f64); 15] = [
+    ("", 1.0),
+    ("meter", 1.0),
+    ("meters", 1.0),
+    ("metre", 1.0),
+    ("metres", 1.0),
+    ("m", 1.0),
+    ("centimeter", 0.01),
+    ("centimeters", 0.01),
+    ("centimetre", 0.01),
+    ("centimetres", 0.01),
+    ("cm", 0.01),
+    ("millimeter", 0.001),
+    ("millimeters", 0.001),
+    ("millimetre", 0.001),
+    ("mm", 0.001),
+];
+
+fn parse_magnitude(kind: MotionKind, rest: &str, options: &ParseOptions) -> Result<Motion, ParseErrorKind> {
+    let mut rest = rest.trim_start();
+    for filler in ["by ", "for "] {
+        if rest.len() >= filler.len() && rest.as_bytes()[..filler.len()].eq_ignore_ascii_case(filler.as_bytes()) {
+            rest = rest[filler.len()..].trim_start();
+        }
+    }
+    if rest.is_empty() {
+        return Err(ParseErrorKind::MissingMagnitude);
+    }
+    let (number, after) = lex_number(rest)?;
+    let after = after.trim_start();
+    let unit_len: usize = after
+        .chars()
+        .take_while(|c| c.is_alphabetic() || *c == '\u{b0}' || *c == '\u{ba}')
+        .map(char::len_utf8)
+        .sum();
+    let unit = &after[..unit_len];
+    let trailing = after[unit_len..].trim();
+    if !trailing.is_empty() {
+        return Err(ParseErrorKind::TrailingText(trailing.to_string()));
+    }
+    let unit_lc = unit.to_lowercase().replace('\u{ba}', "\u{b0}");
+    let angular = kind.axis().is_angular();
+    let (table, other, expected, limit): (&[(&str, f64)], &[(&str, f64)], _, _) = if angular {
+        (&ANGULAR_UNITS, &LINEAR_UNITS, "degrees", options.max_degrees)
+    } else {
+        (&LINEAR_UNITS, &ANGULAR_UNITS, "meters", options.max_meters)
+    };
+    let Some(&(_, factor)) = table.iter().find(|(u, _)| *u == unit_lc) else {
+        let _ = other;
+        return Err(ParseErrorKind::WrongUnit { unit: unit.to_string(), expected });
+    };
+    let value = number * factor;
+    if !value.is_finite() {
+        return Err(ParseErrorKind::NonFinite);
+    }
+    if value.abs() > limit {
+        return Err(ParseErrorKind::OutOfRange { value: value.abs(), limit, unit: expected });
+    }
+    Motion::new(kind, value).ok_or(ParseErrorKind::OutOfRange { value: value.abs(), limit: 1.0e6, unit: expected })
+}
+
+/// A number at the start of `s` and the text after it.
+fn lex_number(s: &str) -> Result<(f64, &str), ParseErrorKind> {
+    let (negative, body) = if let Some(r) = s.strip_prefix('-').or_else(|| s.strip_prefix('\u{2212}')) {
+        (true, r)
+    } else {
+        (false, s.strip_prefix('+').unwrap_or(s))
+    };
+    let bytes = body.as_bytes();
+    let mut i = bytes.iter().take_while(|b| b.is_ascii_digit()).count();
+    let int_digits = i;
+    let mut frac_digits = 0;
+    if bytes.get(i) == Some(&b'.') {
+        frac_digits = bytes[i + 1..].iter().take_while(|b| b.is_ascii_digit()).count();
+        if int_digits + frac_digits > 0 {
+            i += 1 + frac_digits;
+        }
+    }
+    if int_digits + frac_digits == 0 {
+        let word: String = body.chars().take_while(char::is_ascii_alphabetic).collect::<String>().to_ascii_lowercase();
+        return Err(if matches!(word.as_str(), "inf" | "infinity" | "nan") {
+            ParseErrorKind::NonFinite
+        } else {
+            ParseErrorKind::UnreadableMagnitude
+        });
+    }
+    // An exponent only when digits follow it, so "5e" is not swallowed.
+    if matches!(bytes.get(i), Some(b'e' | b'E')) {
+        let mut j = i + 1;
+        if matches!(bytes.get(j), Some(b'+' | b'-')) {
+            j += 1;
+        }
+        let exp_digits = bytes[j.min(bytes.len())..].iter().take_while(|b| b.is_ascii_digit()).count();
+        if exp_digits > 0 {
+            i = j + exp_digits;
+        }
+    }
+    let value: f64 = body[..i].parse().map_err(|_| ParseErrorKind::UnreadableMagnitude)?;
+    if !value.is_finite() {
+        return Err(ParseErrorKind::NonFinite);
+    }
+    Ok((if negative { -value } else { value }, &body[i..]))
+}
+
+fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorKind> {
+    let text = straighten_quotes(phrase);
+    Ok(match options.keywords.classify(phrase) {
+        Class::Stop => Action::Stop,
+        Class::Speech { verb, keyword_len } => {
+            let utterance = utterance(&text, keyword_len).ok_or(ParseErrorKind::EmptyUtterance)?;
+            Action::Speech(Speech { verb: verb.to_string(), utterance, text })
+        }
+        Class::Preset(preset) => Action::Interaction(Interaction { preset: preset.to_string(), text }),
+        Class::Manipulation => Action::Manipulation(Manipulation { text }),
+    })
+}
+
+fn straighten_quotes(s: &str) -> String {
+    s.replace(['\u{201c}', '\u{201d}'], "\"")
+}
+
+/// The utterance of a speech phrase: the text between the first and last
+/// double quote, or else what follows the keyword (without single quotes).
+fn utterance(text: &str, keyword_len: usize) -> Option<String> {
+    let u = if let (Some(a), Some(b)) = (text.find('"'), text.rfind('"')) {
+        if a < b { text[a + 1..b].trim() } else { "" }
+    } else {
+        // The keyword is matched on white-space-collapsed text: skip as many
+        // words as it has.
+        let words = crate::keywords::normalize(&text[..]).get(..keyword_len).map_or(1, |k| k.split(' ').count());
+        let mut rest = text.trim_start();
+        for _ in 0..words {
+            let w = rest.find(char::is_whitespace).unwrap_or(rest.len());
+            rest = rest[w..].trim_start();
+        }
+        let rest = rest.trim_start_matches([':', ',']).trim();
+        let inner = rest
+            .strip_prefix(['\'', '\u{2018}'])
+            .and_then(|r| r.strip_suffix(['\'', '\u{2019}']));
+        inner.unwrap_or(rest).trim()
+    };
+    (!u.is_empty()).then(|| u.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::action::print;
+
+    fn p(s: &str) -> String {
+        print(&parse(s).unwrap_or_else(|e| panic!("{s:?}: {e}")))
+    }
+
+    fn kind(s: &str) -> ParseErrorKind {
+        parse(s).unwrap_err().kind
+    }
+
+    #[test]
+    fn canonical_forms() {
+        for s in [
+            "Turn left 30.5 degrees",
+            "Look up 10.2 degrees",
+            "Move forward 0.26 meters",
+            "Left sidewalk 0.40 meters",
+            "Rise up 0.12 meters",
+            "Lower down 0.08 meters",
+            "Stop and no action",
+        ] {
+            assert_eq!(p(s), s);
+        }
+    }
+
+    #[test]
+    fn separators() {
+        let want = "Turn left 30.0 degrees; Pick up the cup";
+        assert_eq!(p("Turn left 30 degrees; Pick up the cup"), want);
+        assert_eq!(p("Turn left 30 degrees\nPick up the cup"), want);
+        assert_eq!(p("Turn left 30 degrees\r\nPick up the cup"), want);
+        assert_eq!(p("Turn left 30 degrees, Pick up the cup"), want);
+        assert_eq!(p("Turn left 30 degrees and then Pick up the cup"), want);
+        assert_eq!(p("Turn left 30 degrees and pick up the cup"), "Turn left 30.0 degrees; pick up the cup");
+        assert_eq!(p("Turn left 30 degrees, then pick up the cup."), "Turn left 30.0 degrees; pick up the cup");
+    }
+
+    #[test]
+    fn commas_inside_commands_do_not_split() {
+        assert_eq!(p("Place the plate on the desk, next to the cup"), "Place the plate on the desk, next to the cup");
+        assert_eq!(p("Pick up the cup and place it on the desk"), "Pick up the cup and place it on the desk");
+        assert_eq!(
+            p("Ask \"Excuse me, where is the kitchen; and then?\""),
+            "Ask \"Excuse me, where is the kitchen; and then?\""
+        );
+    }
+
+    #[test]
+    fn leading_phrases_and_case() {
+        assert_eq!(p("The next action is turn LEFT 30 DEGREES."), "Turn left 30.0 degrees");
+        assert_eq!(p("Next action: move forward 0.5m"), "Move forward 0.50 meters");
+        assert_eq!(p("  next actions:\n- Turn right 15 deg\n- Stop  "), "Turn right 15.0 degrees; Stop and no action");
+        assert_eq!(p("1. Look down 10°\n2. Lower down 8 cm"), "Look down 10.0 degrees; Lower down 0.08 meters");
+    }
+
+    #[test]
+    fn units_and_numbers() {
+        assert_eq!(p("Turn left 30deg"), "Turn left 30.0 degrees");
+        assert_eq!(p("Turn left 30 degree"), "Turn left 30.0 degrees");
+        assert_eq!(p("Turn left 30°"), "Turn left 30.0 degrees");
+        assert_eq!(p("Turn left 30"), "Turn left 30.0 degrees");
+        assert_eq!(p("Turn right 1.5708 rad"), "Turn right 90.0 degrees");
+        assert_eq!(p("Move forward 1 metre"), "Move forward 1.00 meters");
+        assert_eq!(p("Move forward 2 metres"), "Move forward 2.00 meters");
+        assert_eq!(p("Move forward 2 meter"), "Move forward 2.00 meters");
+        assert_eq!(p("Move forward 26 centimeters"), "Move forward 0.26 meters");
+        assert_eq!(p("Move forward 26cm"), "Move forward 0.26 meters");
+        assert_eq!(p("Move forward .5 m"), "Move forward 0.50 meters");
+        assert_eq!(p("Move forward by 0.5 meters"), "Move forward 0.50 meters");
+        assert_eq!(p("Move back 0.3 m"), "Move backward 0.30 meters");
+        assert_eq!(p("Move left 0.4 m"), "Left sidewalk 0.40 meters");
+        assert_eq!(p("Strafe right 0.4 m"), "Right sidewalk 0.40 meters");
+        assert_eq!(p("Turn left 3e1 degrees"), "Turn left 30.0 degrees");
+    }
+
+    #[test]
+    fn negative_flips_direction() {
+        assert_eq!(p("Turn left -30 degrees"), "Turn right 30.0 degrees");
+        assert_eq!(p("Move forward -0.2 meters"), "Move backward 0.20 meters");
+        assert_eq!(p("Rise up -0.1 meters"), "Lower down 0.10 meters");
+    }
+
+    #[test]
+    fn sla_shaped_errors_name_their_span() {
+        let e = parse("Move forward 0.5 meters; Turn left some degrees").unwrap_err();
+        assert_eq!(e.kind, ParseErrorKind::UnreadableMagnitude);
+        assert_eq!(e.span, 25..47);
+        assert_eq!(e.fragment, "Turn left some degrees");
+        assert!(e.to_string().contains("25..47"), "{e}");
+        assert_eq!(kind("Turn left"), ParseErrorKind::MissingMagnitude);
+        assert_eq!(kind("Turn left at the corner"), ParseErrorKind::UnreadableMagnitude);
+        assert_eq!(kind("Turn left 30 degrees to face the door"), ParseErrorKind::TrailingText("to face the door".into()));
+        assert_eq!(kind("Turn left 3 meters"), ParseErrorKind::WrongUnit { unit: "meters".into(), expected: "degrees" });
+        assert_eq!(kind("Move forward 3 degrees"), ParseErrorKind::WrongUnit { unit: "degrees".into(), expected: "meters" });
+        assert_eq!(kind("Look left 10 degrees"), ParseErrorKind::UnsupportedDirection("left".into()));
+    }
+
+    #[test]
+    fn limits_and_non_finite() {
+        assert_eq!(kind("Turn left inf degrees"), ParseErrorKind::NonFinite);
+        assert_eq!(kind("Turn left NaN degrees"), ParseErrorKind::NonFinite);
+        assert_eq!(kind("Turn left 1e400 degrees"), ParseErrorKind::NonFinite);
+        assert!(matches!(kind("Turn left 361 degrees"), ParseErrorKind::OutOfRange { .. }));
+        assert!(matches!(kind("Move forward 5.01 meters"), ParseErrorKind::OutOfRange { .. }));
+        assert_eq!(p("Turn left 360 degrees"), "Turn left 360.0 degrees");
+        let opts = ParseOptions { max_meters: 10.0, ..ParseOptions::default() };
+        assert_eq!(print(&parse_with("Move forward 8 m", &opts).unwrap()), "Move forward 8.00 meters");
+    }
+
+    #[test]
+    fn nlas_are_routed() {
+        let a = parse("Ask \u{201c}Where is the bathroom?\u{201d}").unwrap();
+        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        assert_eq!(s.verb(), "ask");
+        assert_eq!(s.utterance(), "Where is the bathroom?");
+        assert_eq!(s.text(), "Ask \"Where is the bathroom?\"");
+        let a = parse("Speak 'How you doing?'").unwrap();
+        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        assert_eq!(s.utterance(), "How you doing?");
+        let a = parse("Ask the man where the kitchen is").unwrap();
+        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        assert_eq!(s.utterance(), "the man where the kitchen is");
+        let a = parse("Say hi to the boy").unwrap();
+        assert!(matches!(&a[0], Action::Interaction(i) if i.preset() == "say_hi"));
+        let a = parse("Turn on the washing machine").unwrap();
+        assert!(matches!(&a[0], Action::Manipulation(m) if m.text() == "Turn on the washing machine"));
+        assert_eq!(parse("stop").unwrap(), vec![Action::Stop]);
+        assert_eq!(kind("Ask"), ParseErrorKind::EmptyUtterance);
+        assert_eq!(kind("Ask \"\""), ParseErrorKind::EmptyUtterance);
+    }
+
+    #[test]
+    fn unterminated_quote_is_an_error() {
+        let e = parse("Ask \"Where is the").unwrap_err();
+        assert_eq!(e.kind, ParseErrorKind::UnterminatedQuote);
+        assert_eq!(e.span, 4..17);
+    }
+
+    #[test]
+    fn empty_input_is_an_error() {
+        assert_eq!(kind(""), ParseErrorKind::Empty);
+        assert_eq!(kind("  ;\n ; "), ParseErrorKind::Empty);
+        assert_eq!(kind("Next action:"), ParseErrorKind::Empty);
+    }
+
+    #[test]
+    fn spans_point_into_the_input() {
+        let text = "Next action: Turn left 20 degrees; Move forward 0.6 m.";
+        let parsed = parse_spanned(text, &ParseOptions::default()).unwrap();
+        assert_eq!(&text[parsed[0].span.clone()], "Turn left 20 degrees");
+        assert_eq!(&text[parsed[1].span.clone()], "Move forward 0.6 m");
+    }
+}

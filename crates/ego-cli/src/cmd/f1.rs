@@ -1,0 +1,17 @@
+//! `egoactor f1`: unigram F1 of two texts.
+
+/// Prints the unigram F1 of PREDICTED against REFERENCE with 4 decimals.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The predicted text.
+    predicted: String,
+    /// The reference text.
+    reference: String,
+}
+
+impl Args {
+    pub fn run(self) -> anyhow::Result<()> {
+        println!("{:.4}", ego_action::unigram_f1(&self.predicted, &self.reference));
+        Ok(())
+    }
+}

@@ -1,0 +1,4 @@
+//! One module per subcommand, each with `Args::run`.
+
+pub mod f1;
+pub mod parse;

@@ -1,0 +1,63 @@
+//! The `egoactor` command-line tool: one module per subcommand.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// EgoActor: ground natural-language instructions into humanoid actions.
+#[derive(Parser)]
+#[command(name = "egoactor", version, about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse model output from stdin into canonical actions, one per line.
+    Parse(cmd::parse::Args),
+    /// Print the unigram F1 of a predicted text against a reference.
+    F1(cmd::f1::Args),
+}
+
+/// An error that the CLI reports with a specific exit code.
+#[derive(Debug)]
+pub struct ExitError {
+    /// The exit code.
+    pub code: u8,
+    /// The message, printed as `error: <message>`.
+    pub message: String,
+}
+
+impl std::fmt::Display for ExitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ExitError {}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("EGOACTOR_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Parse(a) => a.run(),
+        Command::F1(a) => a.run(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let code = e.downcast_ref::<ExitError>().map_or(1, |x| x.code);
+            eprintln!("error: {e:#}");
+            ExitCode::from(code)
+        }
+    }
+}

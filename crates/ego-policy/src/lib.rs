@@ -1,0 +1,1 @@
+//! Who decides: the Policy trait and the OpenAI-compatible HTTP backend.
