@@ -18,14 +18,29 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("action");
     g.throughput(Throughput::Bytes(bytes as u64));
     g.bench_function("parse", |b| {
-        b.iter(|| OUTPUTS.iter().map(|s| parse(std::hint::black_box(s)).unwrap().len()).sum::<usize>());
+        b.iter(|| {
+            OUTPUTS
+                .iter()
+                .map(|s| parse(std::hint::black_box(s)).unwrap().len())
+                .sum::<usize>()
+        });
     });
     let parsed: Vec<_> = OUTPUTS.iter().map(|s| parse(s).unwrap()).collect();
     g.bench_function("print", |b| {
-        b.iter(|| parsed.iter().map(|a| print(std::hint::black_box(a)).len()).sum::<usize>());
+        b.iter(|| {
+            parsed
+                .iter()
+                .map(|a| print(std::hint::black_box(a)).len())
+                .sum::<usize>()
+        });
     });
     g.bench_function("parse_print", |b| {
-        b.iter(|| OUTPUTS.iter().map(|s| print(&parse(std::hint::black_box(s)).unwrap()).len()).sum::<usize>());
+        b.iter(|| {
+            OUTPUTS
+                .iter()
+                .map(|s| print(&parse(std::hint::black_box(s)).unwrap()).len())
+                .sum::<usize>()
+        });
     });
     g.finish();
 }

@@ -77,7 +77,11 @@ impl Speech {
             return None;
         }
         let text = format!("{} \"{utterance}\"", capitalize(&verb));
-        Some(Speech { verb, utterance: utterance.to_string(), text })
+        Some(Speech {
+            verb,
+            utterance: utterance.to_string(),
+            text,
+        })
     }
 
     /// The lowercase verb (`speak`, `ask`, `say`, `tell`, or a user keyword's).

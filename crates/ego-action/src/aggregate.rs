@@ -22,14 +22,25 @@ pub struct Thresholds {
 
 impl Default for Thresholds {
     fn default() -> Thresholds {
-        Thresholds { yaw_deg: 5.0, pitch_deg: 5.0, forward_m: 0.1, lateral_m: 0.1, height_m: 0.1 }
+        Thresholds {
+            yaw_deg: 5.0,
+            pitch_deg: 5.0,
+            forward_m: 0.1,
+            lateral_m: 0.1,
+            height_m: 0.1,
+        }
     }
 }
 
 impl Thresholds {
     /// No motion is negligible.
-    pub const NONE: Thresholds =
-        Thresholds { yaw_deg: 0.0, pitch_deg: 0.0, forward_m: 0.0, lateral_m: 0.0, height_m: 0.0 };
+    pub const NONE: Thresholds = Thresholds {
+        yaw_deg: 0.0,
+        pitch_deg: 0.0,
+        forward_m: 0.0,
+        lateral_m: 0.0,
+        height_m: 0.0,
+    };
 
     /// The threshold of one axis, in degrees or metres.
     pub fn of(&self, axis: Axis) -> f64 {
@@ -130,15 +141,23 @@ mod tests {
 
     #[test]
     fn opposite_motions_cancel_before_the_threshold() {
-        assert_eq!(agg("Turn left 30 degrees; Turn right 27 degrees; Move forward 0.5 m"), "Move forward 0.50 meters");
-        assert_eq!(agg("Turn left 30 degrees; Turn right 20 degrees"), "Turn left 10.0 degrees");
+        assert_eq!(
+            agg("Turn left 30 degrees; Turn right 27 degrees; Move forward 0.5 m"),
+            "Move forward 0.50 meters"
+        );
+        assert_eq!(
+            agg("Turn left 30 degrees; Turn right 20 degrees"),
+            "Turn left 10.0 degrees"
+        );
         assert_eq!(agg("Move forward 0.3 m; Move backward 0.25 m"), "");
     }
 
     #[test]
     fn sums_per_axis_in_axis_order() {
         assert_eq!(
-            agg("Move forward 0.3 m; Turn left 10 degrees; Move forward 0.3 m; Turn left 10 degrees"),
+            agg(
+                "Move forward 0.3 m; Turn left 10 degrees; Move forward 0.3 m; Turn left 10 degrees"
+            ),
             "Turn left 20.0 degrees; Move forward 0.60 meters"
         );
     }
@@ -147,14 +166,19 @@ mod tests {
     fn threshold_is_inclusive() {
         assert_eq!(agg("Turn left 5 degrees"), "Turn left 5.0 degrees");
         assert_eq!(agg("Turn left 4.9 degrees"), "");
-        assert_eq!(agg("Move forward 0.07 m; Move forward 0.03 m"), "Move forward 0.10 meters");
+        assert_eq!(
+            agg("Move forward 0.07 m; Move forward 0.03 m"),
+            "Move forward 0.10 meters"
+        );
         assert_eq!(agg("Move forward 0.09 m"), "");
     }
 
     #[test]
     fn nlas_split_runs() {
         assert_eq!(
-            agg("Turn left 3 degrees; Pick up the cup; Turn left 3 degrees; Turn left 3 degrees; Stop"),
+            agg(
+                "Turn left 3 degrees; Pick up the cup; Turn left 3 degrees; Turn left 3 degrees; Stop"
+            ),
             "Pick up the cup; Turn left 6.0 degrees; Stop and no action"
         );
     }
@@ -165,7 +189,11 @@ mod tests {
         d.add(Axis::Yaw, 29.96);
         d.add(Axis::Forward, 1.004);
         d.add(Axis::Lateral, 0.05);
-        let m: Vec<String> = d.to_motions(&Thresholds::default()).iter().map(ToString::to_string).collect();
+        let m: Vec<String> = d
+            .to_motions(&Thresholds::default())
+            .iter()
+            .map(ToString::to_string)
+            .collect();
         assert_eq!(m, ["Turn left 30.0 degrees", "Move forward 1.00 meters"]);
     }
 }

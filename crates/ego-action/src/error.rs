@@ -99,12 +99,17 @@ impl fmt::Display for ParseErrorKind {
             ParseErrorKind::UnreadableMagnitude => f.write_str("unreadable magnitude"),
             ParseErrorKind::NonFinite => f.write_str("non-finite magnitude"),
             ParseErrorKind::OutOfRange { value, limit, unit } => {
-                write!(f, "magnitude {value} {unit} beyond the limit of {limit} {unit}")
+                write!(
+                    f,
+                    "magnitude {value} {unit} beyond the limit of {limit} {unit}"
+                )
             }
             ParseErrorKind::WrongUnit { unit, expected } => {
                 write!(f, "unit `{unit}` where {expected} are expected")
             }
-            ParseErrorKind::TrailingText(t) => write!(f, "unexpected text `{t}` after the magnitude"),
+            ParseErrorKind::TrailingText(t) => {
+                write!(f, "unexpected text `{t}` after the magnitude")
+            }
             ParseErrorKind::UnsupportedDirection(d) => write!(f, "unsupported direction `{d}`"),
             ParseErrorKind::UnterminatedQuote => f.write_str("unterminated quote"),
             ParseErrorKind::EmptyUtterance => f.write_str("speech without an utterance"),

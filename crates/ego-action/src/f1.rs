@@ -51,7 +51,9 @@ mod tests {
     fn hand_computed_cases() {
         assert!((unigram_f1("Pick up the cup", "Pick up the cup") - 1.0).abs() < 1e-12);
         // overlap {pick, up, the} = 3; P = 3/4, R = 3/5; F1 = 2*0.75*0.6/1.35 = 2/3
-        assert!((unigram_f1("Pick up the cup", "Pick up the water bottle") - 2.0 / 3.0).abs() < 1e-12);
+        assert!(
+            (unigram_f1("Pick up the cup", "Pick up the water bottle") - 2.0 / 3.0).abs() < 1e-12
+        );
         assert!((unigram_f1("", "") - 1.0).abs() < 1e-12);
         assert!(unigram_f1("", "hi").abs() < 1e-12);
         assert!(unigram_f1("hi", "").abs() < 1e-12);
@@ -60,7 +62,10 @@ mod tests {
 
     #[test]
     fn punctuation_and_case_are_ignored() {
-        assert_eq!(tokens("Ask \"Where's the BATH-room?\""), ["ask", "where", "s", "the", "bath", "room"]);
+        assert_eq!(
+            tokens("Ask \"Where's the BATH-room?\""),
+            ["ask", "where", "s", "the", "bath", "room"]
+        );
         assert!((unigram_f1("SAY HI!", "say, hi") - 1.0).abs() < 1e-12);
     }
 

@@ -92,7 +92,9 @@ fn required<T>(v: Option<T>, field: &str, kind: &str) -> Result<T, String> {
 fn required_text(v: Option<String>, kind: &str) -> Result<String, String> {
     let t = required(v, "text", kind)?;
     if t.trim().is_empty() || t.trim() != t {
-        return Err(format!("`text` of type `{kind}` must be non-empty without surrounding white space"));
+        return Err(format!(
+            "`text` of type `{kind}` must be non-empty without surrounding white space"
+        ));
     }
     Ok(t)
 }
@@ -101,14 +103,20 @@ fn from_json(j: ActionJson) -> Result<Action, String> {
     let action = match j.kind.as_str() {
         "turn" | "look" | "move" | "sidewalk" | "height" => {
             let direction = required(j.direction, "direction", &j.kind)?;
-            let kind = MotionKind::from_json(&j.kind, &direction)
-                .ok_or_else(|| format!("direction `{direction}` is not one of type `{}`", j.kind))?;
-            let (value, field) = if kind.axis().is_angular() { (j.degrees, "degrees") } else { (j.meters, "meters") };
+            let kind = MotionKind::from_json(&j.kind, &direction).ok_or_else(|| {
+                format!("direction `{direction}` is not one of type `{}`", j.kind)
+            })?;
+            let (value, field) = if kind.axis().is_angular() {
+                (j.degrees, "degrees")
+            } else {
+                (j.meters, "meters")
+            };
             let value = required(value, field, &j.kind)?;
             if value < 0.0 {
                 return Err(format!("`{field}` must not be negative, got {value}"));
             }
-            let m = Motion::new(kind, value).ok_or_else(|| format!("`{field}` is not a usable magnitude: {value}"))?;
+            let m = Motion::new(kind, value)
+                .ok_or_else(|| format!("`{field}` is not a usable magnitude: {value}"))?;
             if let Some(text) = &j.text {
                 let parsed = crate::parse::parse(text).map_err(|e| format!("`text`: {e}"))?;
                 if parsed != [Action::Motion(m)] {
@@ -124,7 +132,11 @@ fn from_json(j: ActionJson) -> Result<Action, String> {
             if verb.trim().is_empty() || utterance.trim().is_empty() {
                 return Err("`verb` and `utterance` of a speech must be non-empty".into());
             }
-            Action::Speech(Speech { verb, utterance, text })
+            Action::Speech(Speech {
+                verb,
+                utterance,
+                text,
+            })
         }
         "interaction" => {
             let text = required_text(j.text, "interaction")?;
@@ -134,14 +146,20 @@ fn from_json(j: ActionJson) -> Result<Action, String> {
             }
             Action::Interaction(Interaction { preset, text })
         }
-        "manipulation" => Action::Manipulation(Manipulation { text: required_text(j.text, "manipulation")? }),
+        "manipulation" => Action::Manipulation(Manipulation {
+            text: required_text(j.text, "manipulation")?,
+        }),
         "stop" => Action::Stop,
         other => return Err(format!("unknown action type `{other}`")),
     };
     if let Some(route) = j.route
         && route != action.route()
     {
-        return Err(format!("route `{route}` disagrees with type `{}` (route `{}`)", j.kind, action.route()));
+        return Err(format!(
+            "route `{route}` disagrees with type `{}` (route `{}`)",
+            j.kind,
+            action.route()
+        ));
     }
     Ok(action)
 }
@@ -181,7 +199,10 @@ mod tests {
             json("Pick up the water bottle"),
             r#"{"type":"manipulation","text":"Pick up the water bottle","route":"manipulation"}"#
         );
-        assert_eq!(json("Stop and no action"), r#"{"type":"stop","text":"Stop and no action","route":"stop"}"#);
+        assert_eq!(
+            json("Stop and no action"),
+            r#"{"type":"stop","text":"Stop and no action","route":"stop"}"#
+        );
     }
 
     #[test]
@@ -197,10 +218,19 @@ mod tests {
     #[test]
     fn rejects_inconsistent_objects() {
         for (bad, why) in [
-            (r#"{"type":"turn","direction":"up","degrees":3}"#, "direction"),
+            (
+                r#"{"type":"turn","direction":"up","degrees":3}"#,
+                "direction",
+            ),
             (r#"{"type":"turn","direction":"left"}"#, "degrees"),
-            (r#"{"type":"turn","direction":"left","degrees":-3}"#, "negative"),
-            (r#"{"type":"turn","direction":"left","degrees":30,"text":"Turn right 30 degrees"}"#, "disagrees"),
+            (
+                r#"{"type":"turn","direction":"left","degrees":-3}"#,
+                "negative",
+            ),
+            (
+                r#"{"type":"turn","direction":"left","degrees":30,"text":"Turn right 30 degrees"}"#,
+                "disagrees",
+            ),
             (r#"{"type":"stop","route":"motion"}"#, "route"),
             (r#"{"type":"jump"}"#, "unknown action type"),
             (r#"{"type":"manipulation","text":""}"#, "non-empty"),

@@ -78,15 +78,25 @@ fn yes() -> bool {
 pub(crate) enum Class<'t> {
     Stop,
     /// Speech: the verb and the byte length of the matched keyword.
-    Speech { verb: &'t str, keyword_len: usize },
+    Speech {
+        verb: &'t str,
+        keyword_len: usize,
+    },
     Preset(&'t str),
     Manipulation,
 }
 
 impl Default for KeywordTable {
     fn default() -> KeywordTable {
-        let speech = |k: &str, quoted: bool| SpeechKeyword { keyword: k.into(), verb: None, quoted };
-        let preset = |k: &str, p: &str| PresetKeyword { keyword: k.into(), preset: p.into() };
+        let speech = |k: &str, quoted: bool| SpeechKeyword {
+            keyword: k.into(),
+            verb: None,
+            quoted,
+        };
+        let preset = |k: &str, p: &str| PresetKeyword {
+            keyword: k.into(),
+            preset: p.into(),
+        };
         KeywordTable {
             stop: vec!["stop and no action".into(), "stop".into()],
             speech: vec![
@@ -113,12 +123,18 @@ impl Default for KeywordTable {
 impl KeywordTable {
     /// A table from TOML text; `origin` names the source in errors.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<KeywordTable> {
-        let file: KeywordFile = toml::from_str(text)
-            .map_err(|source| Error::KeywordFile { path: origin.to_path_buf(), source: Box::new(source) })?;
+        let file: KeywordFile = toml::from_str(text).map_err(|source| Error::KeywordFile {
+            path: origin.to_path_buf(),
+            source: Box::new(source),
+        })?;
         let mut table = if file.extend_defaults {
             KeywordTable::default()
         } else {
-            KeywordTable { stop: Vec::new(), speech: Vec::new(), preset: Vec::new() }
+            KeywordTable {
+                stop: Vec::new(),
+                speech: Vec::new(),
+                preset: Vec::new(),
+            }
         };
         let invalid = |what: &str, value: &str| Error::InvalidKeyword {
             path: origin.to_path_buf(),
@@ -150,8 +166,10 @@ impl KeywordTable {
 
     /// A table from a TOML file.
     pub fn from_file(path: &Path) -> Result<KeywordTable> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         KeywordTable::from_toml_str(&text, path)
     }
 
@@ -182,7 +200,7 @@ impl KeywordTable {
     /// Classifies an NLA phrase (already trimmed, not an SLA).
     pub(crate) fn classify(&self, phrase: &str) -> Class<'_> {
         let n = normalize(phrase);
-        if self.stop.iter().any(|k| *k == n) {
+        if self.stop.contains(&n) {
             return Class::Stop;
         }
         let mut best: Option<(usize, Class<'_>)> = None;
@@ -191,7 +209,13 @@ impl KeywordTable {
                 let len = s.keyword.len();
                 if best.is_none_or(|(l, _)| len > l) {
                     let verb = s.verb.as_deref().unwrap_or_else(|| first_word(&s.keyword));
-                    best = Some((len, Class::Speech { verb, keyword_len: len }));
+                    best = Some((
+                        len,
+                        Class::Speech {
+                            verb,
+                            keyword_len: len,
+                        },
+                    ));
                 }
             }
         }
@@ -219,7 +243,10 @@ pub(crate) fn normalize(s: &str) -> String {
 
 fn starts_with_word(normalized: &str, keyword: &str) -> bool {
     normalized.starts_with(keyword)
-        && normalized[keyword.len()..].chars().next().is_none_or(|c| !c.is_alphanumeric())
+        && normalized[keyword.len()..]
+            .chars()
+            .next()
+            .is_none_or(|c| !c.is_alphanumeric())
         && !keyword.is_empty()
 }
 
@@ -232,7 +259,8 @@ pub(crate) fn is_quote(c: char) -> bool {
 }
 
 fn has_quote(s: &str) -> bool {
-    s.chars().any(|c| is_quote(c) || matches!(c, '\'' | '\u{2018}' | '\u{2019}'))
+    s.chars()
+        .any(|c| is_quote(c) || matches!(c, '\'' | '\u{2018}' | '\u{2019}'))
 }
 
 #[cfg(test)]
@@ -246,10 +274,22 @@ mod tests {
         assert_eq!(t.classify("STOP"), Class::Stop);
         assert_eq!(t.classify("Stop the fan"), Class::Manipulation);
         assert_eq!(t.classify("Say hi to the boy"), Class::Preset("say_hi"));
-        assert!(matches!(t.classify("Say \"hi\""), Class::Speech { verb: "say", .. }));
-        assert!(matches!(t.classify("Ask \"Where?\""), Class::Speech { verb: "ask", .. }));
-        assert_eq!(t.classify("Shake hands with the man"), Class::Preset("shake_hands"));
-        assert_eq!(t.classify("Confirm with the woman in front of you"), Class::Preset("confirm"));
+        assert!(matches!(
+            t.classify("Say \"hi\""),
+            Class::Speech { verb: "say", .. }
+        ));
+        assert!(matches!(
+            t.classify("Ask \"Where?\""),
+            Class::Speech { verb: "ask", .. }
+        ));
+        assert_eq!(
+            t.classify("Shake hands with the man"),
+            Class::Preset("shake_hands")
+        );
+        assert_eq!(
+            t.classify("Confirm with the woman in front of you"),
+            Class::Preset("confirm")
+        );
         assert_eq!(t.classify("Asking is fine"), Class::Manipulation);
         assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
     }
@@ -268,8 +308,11 @@ mod tests {
 
     #[test]
     fn toml_can_replace_defaults() {
-        let t = KeywordTable::from_toml_str("extend_defaults = false\nstop = [\"halt\"]\n", Path::new("k.toml"))
-            .unwrap();
+        let t = KeywordTable::from_toml_str(
+            "extend_defaults = false\nstop = [\"halt\"]\n",
+            Path::new("k.toml"),
+        )
+        .unwrap();
         assert_eq!(t.classify("Wave to the man"), Class::Manipulation);
         assert_eq!(t.classify("stop"), Class::Manipulation);
     }

@@ -22,7 +22,13 @@ pub enum Axis {
 
 impl Axis {
     /// All axes in canonical order (the order aggregation emits them in).
-    pub const ALL: [Axis; 5] = [Axis::Yaw, Axis::Pitch, Axis::Forward, Axis::Lateral, Axis::Height];
+    pub const ALL: [Axis; 5] = [
+        Axis::Yaw,
+        Axis::Pitch,
+        Axis::Forward,
+        Axis::Lateral,
+        Axis::Height,
+    ];
 
     /// Whether the axis is measured in degrees (otherwise metres).
     pub fn is_angular(self) -> bool {
@@ -115,6 +121,7 @@ impl MotionKind {
     }
 
     /// The same axis, the other way.
+    #[must_use]
     pub fn opposite(self) -> MotionKind {
         MotionKind::from_axis(self.axis(), !self.is_positive())
     }
@@ -168,7 +175,11 @@ impl Motion {
         if !magnitude.is_finite() || magnitude.abs() > 1.0e6 {
             return None;
         }
-        let kind = if magnitude < 0.0 { kind.opposite() } else { kind };
+        let kind = if magnitude < 0.0 {
+            kind.opposite()
+        } else {
+            kind
+        };
         let steps = (magnitude.abs() * kind.axis().steps_per_unit()).round() as u32;
         Some(Motion { kind, steps })
     }
@@ -195,12 +206,20 @@ impl Motion {
 
     /// The signed amount along the axis (positive per [`Axis`]).
     pub fn signed(self) -> f64 {
-        if self.kind.is_positive() { self.magnitude() } else { -self.magnitude() }
+        if self.kind.is_positive() {
+            self.magnitude()
+        } else {
+            -self.magnitude()
+        }
     }
 
     /// The signed amount in SI units: radians for angular axes, metres otherwise.
     pub fn signed_si(self) -> f64 {
-        if self.axis().is_angular() { self.signed().to_radians() } else { self.signed() }
+        if self.axis().is_angular() {
+            self.signed().to_radians()
+        } else {
+            self.signed()
+        }
     }
 }
 
@@ -274,7 +293,10 @@ mod tests {
     #[test]
     fn json_names_round_trip() {
         for k in MotionKind::ALL {
-            assert_eq!(MotionKind::from_json(k.json_type(), k.direction_word()), Some(k));
+            assert_eq!(
+                MotionKind::from_json(k.json_type(), k.direction_word()),
+                Some(k)
+            );
         }
     }
 }

@@ -42,7 +42,11 @@ pub struct ParseOptions {
 
 impl Default for ParseOptions {
     fn default() -> ParseOptions {
-        ParseOptions { max_degrees: 360.0, max_meters: 5.0, keywords: KeywordTable::default() }
+        ParseOptions {
+            max_degrees: 360.0,
+            max_meters: 5.0,
+            keywords: KeywordTable::default(),
+        }
     }
 }
 
@@ -64,13 +68,15 @@ pub fn parse(text: &str) -> Result<Vec<Action>, ParseError> {
 
 /// Parses model output with the given options.
 pub fn parse_with(text: &str, options: &ParseOptions) -> Result<Vec<Action>, ParseError> {
-    Ok(parse_spanned(text, options)?.into_iter().map(|p| p.action).collect())
+    Ok(parse_spanned(text, options)?
+        .into_iter()
+        .map(|p| p.action)
+        .collect())
 }
 
 /// Parses model output, keeping each action's byte range.
 pub fn parse_spanned(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, ParseError> {
-    let start = skip_lead_phrases(text);
-    let segments = split_hard(text, start)?;
+    let segments = split_hard(text, 0)?;
     let mut out = Vec::new();
     for seg in segments {
         let mut s = seg.range.start;
@@ -97,7 +103,11 @@ pub fn parse_spanned(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, 
 }
 
 fn error(text: &str, span: Range<usize>, kind: ParseErrorKind) -> ParseError {
-    ParseError { kind, fragment: text[span.clone()].to_string(), span }
+    ParseError {
+        kind,
+        fragment: text[span.clone()].to_string(),
+        span,
+    }
 }
 
 const LEAD_PHRASES: [&str; 12] = [
@@ -124,12 +134,15 @@ fn skip_lead_phrases(text: &str) -> usize {
         let at = i + (rest.len() - trimmed.len());
         let mut advanced = false;
         for p in LEAD_PHRASES {
-            if trimmed.len() >= p.len() && trimmed.as_bytes()[..p.len()].eq_ignore_ascii_case(p.as_bytes()) {
+            if trimmed.len() >= p.len()
+                && trimmed.as_bytes()[..p.len()].eq_ignore_ascii_case(p.as_bytes())
+            {
                 let after = &trimmed[p.len()..];
                 // "action" alone must end in a colon ("Action: ..."), the long
                 // phrases may be followed by white space or a colon.
                 let colon = after.trim_start().starts_with(':');
-                let long = p.contains(' ') && after.starts_with(|c: char| c.is_whitespace() || c == ':');
+                let long =
+                    p.contains(' ') && after.starts_with(|c: char| c.is_whitespace() || c == ':');
                 if colon || long {
                     let after_ws = after.trim_start();
                     let after_colon = after_ws.strip_prefix(':').unwrap_or(after_ws);
@@ -174,7 +187,12 @@ fn split_hard(text: &str, start: usize) -> Result<Vec<HardSegment>, ParseError> 
                 _ => None,
             };
             if let Some(len) = hard {
-                segments.push(HardSegment { range: seg_start..i, soft: std::mem::take(&mut soft) });
+                // A soft candidate that overlaps this separator (", and then ") is not one.
+                soft.retain(|&(p, l)| p + l <= i);
+                segments.push(HardSegment {
+                    range: seg_start..i,
+                    soft: std::mem::take(&mut soft),
+                });
                 i += len;
                 seg_start = i;
                 continue;
@@ -188,9 +206,16 @@ fn split_hard(text: &str, start: usize) -> Result<Vec<HardSegment>, ParseError> 
         i += c.len_utf8();
     }
     if let Some(q) = quote_open {
-        return Err(error(text, q..text.len(), ParseErrorKind::UnterminatedQuote));
+        return Err(error(
+            text,
+            q..text.len(),
+            ParseErrorKind::UnterminatedQuote,
+        ));
     }
-    segments.push(HardSegment { range: seg_start..text.len(), soft });
+    segments.push(HardSegment {
+        range: seg_start..text.len(),
+        soft,
+    });
     Ok(segments)
 }
 
@@ -208,6 +233,7 @@ fn clean(text: &str, range: Range<usize>) -> Range<usize> {
         a += s.len() - t.len();
         let s = &text[a..b];
         b = a + s.trim_end().len();
+        a += skip_lead_phrases(&text[a..b]);
         let s = &text[a..b];
         if let Some(stripped) = strip_lead(s) {
             a = b - stripped.len();
@@ -235,7 +261,8 @@ fn strip_lead(s: &str) -> Option<&str> {
         }
     }
     for word in ["and then", "then", "and", "next", "finally"] {
-        if s.len() > word.len() && s.as_bytes()[..word.len()].eq_ignore_ascii_case(word.as_bytes()) {
+        if s.len() > word.len() && s.as_bytes()[..word.len()].eq_ignore_ascii_case(word.as_bytes())
+        {
             let rest = &s[word.len()..];
             if rest.starts_with(|c: char| c.is_whitespace() || c == ',') {
                 return Some(rest.trim_start_matches(',').trim_start());
@@ -270,12 +297,10 @@ fn sla_head(phrase: &str) -> Option<(Result<MotionKind, String>, usize)> {
         ("look", "left" | "right") => Err(w2),
         ("move", "forward" | "forwards" | "ahead") => Ok(MotionKind::MoveForward),
         ("move", "backward" | "backwards" | "back") => Ok(MotionKind::MoveBackward),
-        ("move" | "sidewalk" | "strafe" | "sidestep", "left") | ("left", "sidewalk" | "sidestep") => {
-            Ok(MotionKind::SidewalkLeft)
-        }
-        ("move" | "sidewalk" | "strafe" | "sidestep", "right") | ("right", "sidewalk" | "sidestep") => {
-            Ok(MotionKind::SidewalkRight)
-        }
+        ("move" | "sidewalk" | "strafe" | "sidestep", "left")
+        | ("left", "sidewalk" | "sidestep") => Ok(MotionKind::SidewalkLeft),
+        ("move" | "sidewalk" | "strafe" | "sidestep", "right")
+        | ("right", "sidewalk" | "sidestep") => Ok(MotionKind::SidewalkRight),
         ("rise", "up") => Ok(MotionKind::RiseUp),
         ("lower", "down") => Ok(MotionKind::LowerDown),
         _ => return None,
@@ -312,7 +337,11 @@ fn push_phrase(
             Action::Motion(motion)
         }
         Some((Err(direction), _)) => {
-            return Err(error(text, span, ParseErrorKind::UnsupportedDirection(direction)));
+            return Err(error(
+                text,
+                span,
+                ParseErrorKind::UnsupportedDirection(direction),
+            ));
         }
         None => parse_nla(phrase, options).map_err(|kind| error(text, span.clone(), kind))?,
     };
@@ -351,10 +380,16 @@ const LINEAR_UNITS: [(&str, f64); 15] = [
     ("mm", 0.001),
 ];
 
-fn parse_magnitude(kind: MotionKind, rest: &str, options: &ParseOptions) -> Result<Motion, ParseErrorKind> {
+fn parse_magnitude(
+    kind: MotionKind,
+    rest: &str,
+    options: &ParseOptions,
+) -> Result<Motion, ParseErrorKind> {
     let mut rest = rest.trim_start();
     for filler in ["by ", "for "] {
-        if rest.len() >= filler.len() && rest.as_bytes()[..filler.len()].eq_ignore_ascii_case(filler.as_bytes()) {
+        if rest.len() >= filler.len()
+            && rest.as_bytes()[..filler.len()].eq_ignore_ascii_case(filler.as_bytes())
+        {
             rest = rest[filler.len()..].trim_start();
         }
     }
@@ -375,44 +410,62 @@ fn parse_magnitude(kind: MotionKind, rest: &str, options: &ParseOptions) -> Resu
     }
     let unit_lc = unit.to_lowercase().replace('\u{ba}', "\u{b0}");
     let angular = kind.axis().is_angular();
-    let (table, other, expected, limit): (&[(&str, f64)], &[(&str, f64)], _, _) = if angular {
-        (&ANGULAR_UNITS, &LINEAR_UNITS, "degrees", options.max_degrees)
+    let (table, expected, limit): (&[(&str, f64)], _, _) = if angular {
+        (&ANGULAR_UNITS, "degrees", options.max_degrees)
     } else {
-        (&LINEAR_UNITS, &ANGULAR_UNITS, "meters", options.max_meters)
+        (&LINEAR_UNITS, "meters", options.max_meters)
     };
     let Some(&(_, factor)) = table.iter().find(|(u, _)| *u == unit_lc) else {
-        let _ = other;
-        return Err(ParseErrorKind::WrongUnit { unit: unit.to_string(), expected });
+        return Err(ParseErrorKind::WrongUnit {
+            unit: unit.to_string(),
+            expected,
+        });
     };
     let value = number * factor;
     if !value.is_finite() {
         return Err(ParseErrorKind::NonFinite);
     }
     if value.abs() > limit {
-        return Err(ParseErrorKind::OutOfRange { value: value.abs(), limit, unit: expected });
+        return Err(ParseErrorKind::OutOfRange {
+            value: value.abs(),
+            limit,
+            unit: expected,
+        });
     }
-    Motion::new(kind, value).ok_or(ParseErrorKind::OutOfRange { value: value.abs(), limit: 1.0e6, unit: expected })
+    Motion::new(kind, value).ok_or(ParseErrorKind::OutOfRange {
+        value: value.abs(),
+        limit: 1.0e6,
+        unit: expected,
+    })
 }
 
 /// A number at the start of `s` and the text after it.
 fn lex_number(s: &str) -> Result<(f64, &str), ParseErrorKind> {
-    let (negative, body) = if let Some(r) = s.strip_prefix('-').or_else(|| s.strip_prefix('\u{2212}')) {
-        (true, r)
-    } else {
-        (false, s.strip_prefix('+').unwrap_or(s))
-    };
+    let (negative, body) =
+        if let Some(r) = s.strip_prefix('-').or_else(|| s.strip_prefix('\u{2212}')) {
+            (true, r)
+        } else {
+            (false, s.strip_prefix('+').unwrap_or(s))
+        };
     let bytes = body.as_bytes();
     let mut i = bytes.iter().take_while(|b| b.is_ascii_digit()).count();
     let int_digits = i;
     let mut frac_digits = 0;
     if bytes.get(i) == Some(&b'.') {
-        frac_digits = bytes[i + 1..].iter().take_while(|b| b.is_ascii_digit()).count();
+        frac_digits = bytes[i + 1..]
+            .iter()
+            .take_while(|b| b.is_ascii_digit())
+            .count();
         if int_digits + frac_digits > 0 {
             i += 1 + frac_digits;
         }
     }
     if int_digits + frac_digits == 0 {
-        let word: String = body.chars().take_while(char::is_ascii_alphabetic).collect::<String>().to_ascii_lowercase();
+        let word: String = body
+            .chars()
+            .take_while(char::is_ascii_alphabetic)
+            .collect::<String>()
+            .to_ascii_lowercase();
         return Err(if matches!(word.as_str(), "inf" | "infinity" | "nan") {
             ParseErrorKind::NonFinite
         } else {
@@ -425,12 +478,17 @@ fn lex_number(s: &str) -> Result<(f64, &str), ParseErrorKind> {
         if matches!(bytes.get(j), Some(b'+' | b'-')) {
             j += 1;
         }
-        let exp_digits = bytes[j.min(bytes.len())..].iter().take_while(|b| b.is_ascii_digit()).count();
+        let exp_digits = bytes[j.min(bytes.len())..]
+            .iter()
+            .take_while(|b| b.is_ascii_digit())
+            .count();
         if exp_digits > 0 {
             i = j + exp_digits;
         }
     }
-    let value: f64 = body[..i].parse().map_err(|_| ParseErrorKind::UnreadableMagnitude)?;
+    let value: f64 = body[..i]
+        .parse()
+        .map_err(|_| ParseErrorKind::UnreadableMagnitude)?;
     if !value.is_finite() {
         return Err(ParseErrorKind::NonFinite);
     }
@@ -443,9 +501,16 @@ fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorK
         Class::Stop => Action::Stop,
         Class::Speech { verb, keyword_len } => {
             let utterance = utterance(&text, keyword_len).ok_or(ParseErrorKind::EmptyUtterance)?;
-            Action::Speech(Speech { verb: verb.to_string(), utterance, text })
+            Action::Speech(Speech {
+                verb: verb.to_string(),
+                utterance,
+                text,
+            })
         }
-        Class::Preset(preset) => Action::Interaction(Interaction { preset: preset.to_string(), text }),
+        Class::Preset(preset) => Action::Interaction(Interaction {
+            preset: preset.to_string(),
+            text,
+        }),
         Class::Manipulation => Action::Manipulation(Manipulation { text }),
     })
 }
@@ -462,7 +527,9 @@ fn utterance(text: &str, keyword_len: usize) -> Option<String> {
     } else {
         // The keyword is matched on white-space-collapsed text: skip as many
         // words as it has.
-        let words = crate::keywords::normalize(&text[..]).get(..keyword_len).map_or(1, |k| k.split(' ').count());
+        let words = crate::keywords::normalize(text)
+            .get(..keyword_len)
+            .map_or(1, |k| k.split(' ').count());
         let mut rest = text.trim_start();
         for _ in 0..words {
             let w = rest.find(char::is_whitespace).unwrap_or(rest.len());
@@ -513,14 +580,26 @@ mod tests {
         assert_eq!(p("Turn left 30 degrees\r\nPick up the cup"), want);
         assert_eq!(p("Turn left 30 degrees, Pick up the cup"), want);
         assert_eq!(p("Turn left 30 degrees and then Pick up the cup"), want);
-        assert_eq!(p("Turn left 30 degrees and pick up the cup"), "Turn left 30.0 degrees; pick up the cup");
-        assert_eq!(p("Turn left 30 degrees, then pick up the cup."), "Turn left 30.0 degrees; pick up the cup");
+        assert_eq!(
+            p("Turn left 30 degrees and pick up the cup"),
+            "Turn left 30.0 degrees; pick up the cup"
+        );
+        assert_eq!(
+            p("Turn left 30 degrees, then pick up the cup."),
+            "Turn left 30.0 degrees; pick up the cup"
+        );
     }
 
     #[test]
     fn commas_inside_commands_do_not_split() {
-        assert_eq!(p("Place the plate on the desk, next to the cup"), "Place the plate on the desk, next to the cup");
-        assert_eq!(p("Pick up the cup and place it on the desk"), "Pick up the cup and place it on the desk");
+        assert_eq!(
+            p("Place the plate on the desk, next to the cup"),
+            "Place the plate on the desk, next to the cup"
+        );
+        assert_eq!(
+            p("Pick up the cup and place it on the desk"),
+            "Pick up the cup and place it on the desk"
+        );
         assert_eq!(
             p("Ask \"Excuse me, where is the kitchen; and then?\""),
             "Ask \"Excuse me, where is the kitchen; and then?\""
@@ -529,10 +608,22 @@ mod tests {
 
     #[test]
     fn leading_phrases_and_case() {
-        assert_eq!(p("The next action is turn LEFT 30 DEGREES."), "Turn left 30.0 degrees");
-        assert_eq!(p("Next action: move forward 0.5m"), "Move forward 0.50 meters");
-        assert_eq!(p("  next actions:\n- Turn right 15 deg\n- Stop  "), "Turn right 15.0 degrees; Stop and no action");
-        assert_eq!(p("1. Look down 10°\n2. Lower down 8 cm"), "Look down 10.0 degrees; Lower down 0.08 meters");
+        assert_eq!(
+            p("The next action is turn LEFT 30 DEGREES."),
+            "Turn left 30.0 degrees"
+        );
+        assert_eq!(
+            p("Next action: move forward 0.5m"),
+            "Move forward 0.50 meters"
+        );
+        assert_eq!(
+            p("  next actions:\n- Turn right 15 deg\n- Stop  "),
+            "Turn right 15.0 degrees; Stop and no action"
+        );
+        assert_eq!(
+            p("1. Look down 10°\n2. Lower down 8 cm"),
+            "Look down 10.0 degrees; Lower down 0.08 meters"
+        );
     }
 
     #[test]
@@ -570,11 +661,32 @@ mod tests {
         assert_eq!(e.fragment, "Turn left some degrees");
         assert!(e.to_string().contains("25..47"), "{e}");
         assert_eq!(kind("Turn left"), ParseErrorKind::MissingMagnitude);
-        assert_eq!(kind("Turn left at the corner"), ParseErrorKind::UnreadableMagnitude);
-        assert_eq!(kind("Turn left 30 degrees to face the door"), ParseErrorKind::TrailingText("to face the door".into()));
-        assert_eq!(kind("Turn left 3 meters"), ParseErrorKind::WrongUnit { unit: "meters".into(), expected: "degrees" });
-        assert_eq!(kind("Move forward 3 degrees"), ParseErrorKind::WrongUnit { unit: "degrees".into(), expected: "meters" });
-        assert_eq!(kind("Look left 10 degrees"), ParseErrorKind::UnsupportedDirection("left".into()));
+        assert_eq!(
+            kind("Turn left at the corner"),
+            ParseErrorKind::UnreadableMagnitude
+        );
+        assert_eq!(
+            kind("Turn left 30 degrees to face the door"),
+            ParseErrorKind::TrailingText("to face the door".into())
+        );
+        assert_eq!(
+            kind("Turn left 3 meters"),
+            ParseErrorKind::WrongUnit {
+                unit: "meters".into(),
+                expected: "degrees"
+            }
+        );
+        assert_eq!(
+            kind("Move forward 3 degrees"),
+            ParseErrorKind::WrongUnit {
+                unit: "degrees".into(),
+                expected: "meters"
+            }
+        );
+        assert_eq!(
+            kind("Look left 10 degrees"),
+            ParseErrorKind::UnsupportedDirection("left".into())
+        );
     }
 
     #[test]
@@ -582,30 +694,50 @@ mod tests {
         assert_eq!(kind("Turn left inf degrees"), ParseErrorKind::NonFinite);
         assert_eq!(kind("Turn left NaN degrees"), ParseErrorKind::NonFinite);
         assert_eq!(kind("Turn left 1e400 degrees"), ParseErrorKind::NonFinite);
-        assert!(matches!(kind("Turn left 361 degrees"), ParseErrorKind::OutOfRange { .. }));
-        assert!(matches!(kind("Move forward 5.01 meters"), ParseErrorKind::OutOfRange { .. }));
+        assert!(matches!(
+            kind("Turn left 361 degrees"),
+            ParseErrorKind::OutOfRange { .. }
+        ));
+        assert!(matches!(
+            kind("Move forward 5.01 meters"),
+            ParseErrorKind::OutOfRange { .. }
+        ));
         assert_eq!(p("Turn left 360 degrees"), "Turn left 360.0 degrees");
-        let opts = ParseOptions { max_meters: 10.0, ..ParseOptions::default() };
-        assert_eq!(print(&parse_with("Move forward 8 m", &opts).unwrap()), "Move forward 8.00 meters");
+        let opts = ParseOptions {
+            max_meters: 10.0,
+            ..ParseOptions::default()
+        };
+        assert_eq!(
+            print(&parse_with("Move forward 8 m", &opts).unwrap()),
+            "Move forward 8.00 meters"
+        );
     }
 
     #[test]
     fn nlas_are_routed() {
         let a = parse("Ask \u{201c}Where is the bathroom?\u{201d}").unwrap();
-        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        let Action::Speech(s) = &a[0] else {
+            panic!("{a:?}")
+        };
         assert_eq!(s.verb(), "ask");
         assert_eq!(s.utterance(), "Where is the bathroom?");
         assert_eq!(s.text(), "Ask \"Where is the bathroom?\"");
         let a = parse("Speak 'How you doing?'").unwrap();
-        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        let Action::Speech(s) = &a[0] else {
+            panic!("{a:?}")
+        };
         assert_eq!(s.utterance(), "How you doing?");
         let a = parse("Ask the man where the kitchen is").unwrap();
-        let Action::Speech(s) = &a[0] else { panic!("{a:?}") };
+        let Action::Speech(s) = &a[0] else {
+            panic!("{a:?}")
+        };
         assert_eq!(s.utterance(), "the man where the kitchen is");
         let a = parse("Say hi to the boy").unwrap();
         assert!(matches!(&a[0], Action::Interaction(i) if i.preset() == "say_hi"));
         let a = parse("Turn on the washing machine").unwrap();
-        assert!(matches!(&a[0], Action::Manipulation(m) if m.text() == "Turn on the washing machine"));
+        assert!(
+            matches!(&a[0], Action::Manipulation(m) if m.text() == "Turn on the washing machine")
+        );
         assert_eq!(parse("stop").unwrap(), vec![Action::Stop]);
         assert_eq!(kind("Ask"), ParseErrorKind::EmptyUtterance);
         assert_eq!(kind("Ask \"\""), ParseErrorKind::EmptyUtterance);
@@ -616,6 +748,12 @@ mod tests {
         let e = parse("Ask \"Where is the").unwrap_err();
         assert_eq!(e.kind, ParseErrorKind::UnterminatedQuote);
         assert_eq!(e.span, 4..17);
+    }
+
+    #[test]
+    fn regression_comma_before_and_then_sliced_past_the_segment() {
+        // Found by proptest: a `, ` candidate overlapping ` and then ` panicked on slicing.
+        assert_eq!(p("\u{ffe0}, and then "), "\u{ffe0}");
     }
 
     #[test]

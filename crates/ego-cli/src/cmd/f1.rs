@@ -1,5 +1,7 @@
 //! `egoactor f1`: unigram F1 of two texts.
 
+use std::io::Write;
+
 /// Prints the unigram F1 of PREDICTED against REFERENCE with 4 decimals.
 #[derive(clap::Args)]
 pub struct Args {
@@ -11,7 +13,8 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        println!("{:.4}", ego_action::unigram_f1(&self.predicted, &self.reference));
+        let f1 = ego_action::unigram_f1(&self.predicted, &self.reference);
+        writeln!(std::io::stdout().lock(), "{f1:.4}")?;
         Ok(())
     }
 }

@@ -29,13 +29,22 @@ pub struct Args {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let mut input = String::new();
-        std::io::stdin().read_to_string(&mut input).context("reading stdin")?;
+        std::io::stdin()
+            .read_to_string(&mut input)
+            .context("reading stdin")?;
         let keywords = match &self.keywords {
             Some(p) => KeywordTable::from_file(p)?,
             None => KeywordTable::default(),
         };
-        let options = ParseOptions { max_degrees: self.max_degrees, max_meters: self.max_meters, keywords };
-        let actions = parse_with(&input, &options).map_err(|e| ExitError { code: 2, message: e.to_string() })?;
+        let options = ParseOptions {
+            max_degrees: self.max_degrees,
+            max_meters: self.max_meters,
+            keywords,
+        };
+        let actions = parse_with(&input, &options).map_err(|e| ExitError {
+            code: 2,
+            message: e.to_string(),
+        })?;
         let mut out = std::io::stdout().lock();
         for a in &actions {
             if self.json {
