@@ -1,5 +1,5 @@
 //! Parse + print throughput on typical and messy model outputs.
-#![allow(missing_docs)]
+#![allow(missing_docs, clippy::unwrap_used)] // a bench on known-good inputs
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use ego_action::{parse, print};

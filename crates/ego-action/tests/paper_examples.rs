@@ -1,8 +1,10 @@
 //! Snapshot of every example action in the paper's appendix tables: the
-//! skills table (tab:skills), the NLA examples (tab:instruction_action_examples)
-//! and the human-interaction case table (tab:case_nla). Each line shows the
+//! skills table (`tab:skills`), the NLA examples (`tab:instruction_action_examples`)
+//! and the human-interaction case table (`tab:case_nla`). Each line shows the
 //! input, its canonical text and its JSON.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+
+use std::fmt::Write;
 
 use ego_action::parse;
 
@@ -67,10 +69,8 @@ fn render(examples: &[&str]) -> String {
         let actions = parse(e).unwrap_or_else(|err| panic!("{e:?}: {err}"));
         assert_eq!(actions.len(), 1, "{e:?} should be one action");
         let a = &actions[0];
-        out.push_str(&format!(
-            "{e}\n  => {a}\n  => {}\n",
-            serde_json::to_string(a).unwrap()
-        ));
+        let json = serde_json::to_string(a).unwrap();
+        writeln!(out, "{e}\n  => {a}\n  => {json}").unwrap();
     }
     out
 }
@@ -98,8 +98,9 @@ fn paper_figure_decision() {
 }
 
 fn render_seq(actions: &[ego_action::Action]) -> String {
-    actions
-        .iter()
-        .map(|a| format!("{} [{}]\n", a, a.route()))
-        .collect()
+    let mut out = String::new();
+    for a in actions {
+        writeln!(out, "{a} [{}]", a.route()).unwrap();
+    }
+    out
 }
