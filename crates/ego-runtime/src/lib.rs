@@ -1,1 +1,21 @@
 //! The executor: actions to motion segments and skill calls, body/camera/skill traits, and the safety layer.
+//!
+//! For now this crate holds the motion planner that turns structured language
+//! actions into velocity [`Segment`]s (`{vx, vy, wz, vz, pitch_rate,
+//! duration}`, body frame, SI units). The simulator is its first body; the real
+//! robot driver will use the same planner.
+//!
+//! ```
+//! use ego_runtime::{Planner, PlannerConfig};
+//! let actions = ego_action::parse("Turn left 20.0 degrees; Move forward 0.60 meters").unwrap();
+//! let segments = Planner::new(PlannerConfig::default()).unwrap().plan(&actions);
+//! assert_eq!(segments.len(), 1); // merged into one arc
+//! ```
+
+mod error;
+mod planner;
+mod segment;
+
+pub use self::error::{Error, Result};
+pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
+pub use self::segment::Segment;
