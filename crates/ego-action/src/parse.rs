@@ -81,6 +81,10 @@ pub fn parse_spanned(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, 
     for seg in segments {
         let mut s = seg.range.start;
         for &(p, len) in &seg.soft {
+            // Candidates can overlap (", and "): one already split past this one.
+            if p < s {
+                continue;
+            }
             let left = clean(text, s..p);
             if left.is_empty() {
                 continue;
@@ -754,6 +758,16 @@ mod tests {
     fn regression_comma_before_and_then_sliced_past_the_segment() {
         // Found by proptest: a `, ` candidate overlapping ` and then ` panicked on slicing.
         assert_eq!(p("\u{ffe0}, and then "), "\u{ffe0}");
+    }
+
+    #[test]
+    fn regression_overlapping_soft_separators_sliced_backwards() {
+        // Found by cargo-fuzz: `, ` then ` and ` sharing a space sliced 19..18.
+        assert_eq!(
+            p("Pick up the cup, and ask aasA"),
+            "Pick up the cup; ask aasA"
+        );
+        assert_eq!(p("x *, and ask him"), "x *; ask him");
     }
 
     #[test]
