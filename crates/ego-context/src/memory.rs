@@ -1,0 +1,331 @@
+//! Episode memory: every frame so far, the actions after each, and the
+//! per-frame cache of resized, encoded images.
+
+use std::sync::{Arc, OnceLock};
+
+use ego_action::Action;
+use image::RgbImage;
+
+use crate::error::{Error, Result};
+use crate::pixels::{EncodedImage, ImageOptions, scale_and_encode};
+use crate::sample::{HistoryEntry, ImageRef, RecentEntry, Sample};
+use crate::select::{Selection, select_frames};
+
+#[derive(Debug, Clone)]
+struct StoredFrame {
+    t: f64,
+    pixels: Arc<RgbImage>,
+    actions: Option<String>,
+    // Each frame is resized and encoded at most once per resolution over the episode.
+    history: OnceLock<Arc<EncodedImage>>,
+    recent: OnceLock<Arc<EncodedImage>>,
+}
+
+/// The instruction, every frame so far with its time, and the actions that
+/// followed each frame.
+///
+/// [`EpisodeMemory::sample`] builds the EgoActing sample for the newest frame
+/// without touching the disk: frames are resized and JPEG-encoded on first use
+/// at each resolution and kept, so a step normally encodes one new 480p frame
+/// and at most one 240p one. Cloning the memory shares pixels and encodings.
+///
+/// ```
+/// use ego_context::EpisodeMemory;
+/// use image::RgbImage;
+/// let mut m = EpisodeMemory::new("Walk to the door");
+/// m.push_frame(0.0, RgbImage::new(640, 480)).unwrap();
+/// m.record_action_text("Move forward 0.50 meters").unwrap();
+/// m.push_frame(1.5, RgbImage::new(640, 480)).unwrap();
+/// let s = m.sample().unwrap();
+/// assert_eq!(s.recent.len(), 2);
+/// assert_eq!(s.recent[0].actions.as_deref(), Some("Move forward 0.50 meters"));
+/// assert_eq!(s.recent[1].actions, None);
+/// ```
+#[derive(Debug, Clone)]
+pub struct EpisodeMemory {
+    instruction: String,
+    frames: Vec<StoredFrame>,
+    options: ImageOptions,
+}
+
+impl EpisodeMemory {
+    /// An empty episode with the paper's image options.
+    pub fn new(instruction: impl Into<String>) -> Self {
+        Self::with_options(instruction, ImageOptions::default())
+    }
+
+    /// An empty episode with the given image options.
+    pub fn with_options(instruction: impl Into<String>, options: ImageOptions) -> Self {
+        Self {
+            instruction: instruction.into(),
+            frames: Vec::new(),
+            options,
+        }
+    }
+
+    /// The instruction.
+    pub fn instruction(&self) -> &str {
+        &self.instruction
+    }
+
+    /// The image options.
+    pub fn options(&self) -> &ImageOptions {
+        &self.options
+    }
+
+    /// Number of frames so far.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Whether no frame was recorded yet.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Records a new camera frame taken at `t` seconds; returns its index.
+    pub fn push_frame(&mut self, t: f64, image: impl Into<Arc<RgbImage>>) -> Result<usize> {
+        let pixels = image.into();
+        let (w, h) = pixels.dimensions();
+        if w == 0 || h == 0 {
+            return Err(Error::InvalidFrame(format!(
+                "frame {} is {w}x{h}",
+                self.frames.len()
+            )));
+        }
+        if u64::from(w) * u64::from(h) > self.options.max_pixels {
+            let origin = format!("frame {}", self.frames.len());
+            return Err(Error::ImageTooLarge {
+                width: w,
+                height: h,
+                limit: self.options.max_pixels,
+                origin,
+            });
+        }
+        if !t.is_finite() {
+            return Err(Error::InvalidFrame(format!(
+                "frame {} has time {t}",
+                self.frames.len()
+            )));
+        }
+        if let Some(prev) = self.frames.last()
+            && t < prev.t
+        {
+            return Err(Error::InvalidFrame(format!(
+                "frame {} at {t} s is older than the previous one at {} s",
+                self.frames.len(),
+                prev.t
+            )));
+        }
+        self.frames.push(StoredFrame {
+            t,
+            pixels,
+            actions: None,
+            history: OnceLock::new(),
+            recent: OnceLock::new(),
+        });
+        Ok(self.frames.len() - 1)
+    }
+
+    /// Records the actions taken after the newest frame, as canonical text.
+    pub fn record_actions(&mut self, actions: &[Action]) -> Result<()> {
+        self.record_action_text(ego_action::print(actions))
+    }
+
+    /// Records action text taken after the newest frame (replacing any before).
+    pub fn record_action_text(&mut self, text: impl Into<String>) -> Result<()> {
+        let last = self.frames.last_mut().ok_or(Error::NoFrames)?;
+        last.actions = Some(text.into());
+        Ok(())
+    }
+
+    /// The time of frame `i`, seconds.
+    pub fn time(&self, i: usize) -> Option<f64> {
+        self.frames.get(i).map(|f| f.t)
+    }
+
+    /// The pixels of frame `i`.
+    pub fn pixels(&self, i: usize) -> Option<&Arc<RgbImage>> {
+        self.frames.get(i).map(|f| &f.pixels)
+    }
+
+    /// The actions recorded after frame `i`.
+    pub fn actions(&self, i: usize) -> Option<&str> {
+        self.frames.get(i).and_then(|f| f.actions.as_deref())
+    }
+
+    /// Which frames the next sample shows.
+    pub fn selection(&self) -> Selection {
+        select_frames(self.frames.len())
+    }
+
+    /// The EgoActing sample for the newest frame, with in-memory JPEGs at
+    /// their slots' resolutions. Encodes only frames not encoded before.
+    pub fn sample(&self) -> Result<Sample> {
+        if self.frames.is_empty() {
+            return Err(Error::NoFrames);
+        }
+        let sel = self.selection();
+        let history = (sel.history.iter())
+            .map(|&i| {
+                let f = &self.frames[i];
+                let image = self.encoded(&f.history, &f.pixels, self.options.history_height)?;
+                Ok(HistoryEntry {
+                    image: ImageRef::Jpeg(image),
+                    t: f.t,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let last = sel.recent.last().copied();
+        let recent = (sel.recent.iter())
+            .map(|&i| {
+                let f = &self.frames[i];
+                let image = self.encoded(&f.recent, &f.pixels, self.options.recent_height)?;
+                let actions = if Some(i) == last {
+                    None
+                } else {
+                    f.actions.clone()
+                };
+                Ok(RecentEntry {
+                    image: ImageRef::Jpeg(image),
+                    t: f.t,
+                    actions,
+                })
+            })
+            .collect::<Result<_>>()?;
+        Sample::new(self.instruction.clone(), history, recent)
+    }
+
+    fn encoded(
+        &self,
+        slot: &OnceLock<Arc<EncodedImage>>,
+        pixels: &RgbImage,
+        height: u32,
+    ) -> Result<Arc<EncodedImage>> {
+        if let Some(e) = slot.get() {
+            return Ok(Arc::clone(e));
+        }
+        let e = Arc::new(scale_and_encode(pixels, height, self.options.jpeg_quality)?);
+        // Another thread may have won the race; either encoding is the same frame.
+        Ok(Arc::clone(slot.get_or_init(|| e)))
+    }
+
+    /// How many (frame, resolution) encodings the cache holds.
+    pub fn cached_encodings(&self) -> usize {
+        self.frames
+            .iter()
+            .map(|f| usize::from(f.history.get().is_some()) + usize::from(f.recent.get().is_some()))
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(i: u32) -> RgbImage {
+        RgbImage::from_fn(64, 48, |x, y| {
+            image::Rgb([(x * 4) as u8, (y * 5) as u8, (i * 7) as u8])
+        })
+    }
+
+    #[test]
+    fn empty_memory_has_no_sample() {
+        let m = EpisodeMemory::new("x");
+        assert!(matches!(m.sample(), Err(Error::NoFrames)));
+        assert!(matches!(
+            EpisodeMemory::new("x").record_action_text("a"),
+            Err(Error::NoFrames)
+        ));
+    }
+
+    #[test]
+    fn each_frame_is_encoded_once_per_resolution() {
+        let opts = ImageOptions {
+            history_height: 24,
+            recent_height: 48,
+            ..ImageOptions::default()
+        };
+        let mut m = EpisodeMemory::with_options("walk", opts);
+        let mut expected_unique = std::collections::HashSet::new();
+        for i in 0..60 {
+            m.push_frame(f64::from(i) * 0.5, frame(i)).unwrap();
+            let s = m.sample().unwrap();
+            m.record_action_text(format!("Turn left {i}.0 degrees"))
+                .unwrap();
+            let sel = m.selection();
+            for &h in &sel.history {
+                expected_unique.insert((h, 24));
+            }
+            for &r in &sel.recent {
+                expected_unique.insert((r, 48));
+            }
+            assert_eq!(s.history.len(), sel.history.len());
+            // sizes follow the slot
+            for h in &s.history {
+                let ImageRef::Jpeg(e) = &h.image else {
+                    panic!()
+                };
+                assert_eq!((e.width(), e.height()), (32, 24));
+            }
+            for r in &s.recent {
+                let ImageRef::Jpeg(e) = &r.image else {
+                    panic!()
+                };
+                assert_eq!((e.width(), e.height()), (64, 48));
+            }
+        }
+        // the cache holds exactly the (frame, resolution) pairs ever shown
+        assert_eq!(m.cached_encodings(), expected_unique.len());
+        // a second sample at the same step encodes nothing new and shares the bytes
+        let a = m.sample().unwrap();
+        let b = m.sample().unwrap();
+        let (ImageRef::Jpeg(x), ImageRef::Jpeg(y)) = (&a.recent[0].image, &b.recent[0].image)
+        else {
+            panic!()
+        };
+        assert!(Arc::ptr_eq(x, y));
+        assert_eq!(m.cached_encodings(), expected_unique.len());
+    }
+
+    #[test]
+    fn sample_actions_follow_frames_and_last_is_null() {
+        let mut m = EpisodeMemory::new("x");
+        for i in 0..5 {
+            m.push_frame(f64::from(i), frame(i)).unwrap();
+            m.record_action_text(format!("a{i}")).unwrap();
+        }
+        let s = m.sample().unwrap();
+        assert_eq!(
+            s.history.iter().map(|h| h.t).collect::<Vec<_>>(),
+            [0.0, 1.0]
+        );
+        let acts: Vec<_> = s.recent.iter().map(|r| r.actions.clone()).collect();
+        assert_eq!(acts, [Some("a2".into()), Some("a3".into()), None]);
+    }
+
+    #[test]
+    fn rejects_bad_frames() {
+        let mut m = EpisodeMemory::new("x");
+        assert!(m.push_frame(0.0, RgbImage::new(0, 10)).is_err());
+        assert!(m.push_frame(f64::NAN, frame(0)).is_err());
+        m.push_frame(2.0, frame(0)).unwrap();
+        assert!(
+            m.push_frame(1.0, frame(1))
+                .unwrap_err()
+                .to_string()
+                .contains("older")
+        );
+        let mut small = EpisodeMemory::with_options(
+            "x",
+            ImageOptions {
+                max_pixels: 100,
+                ..ImageOptions::default()
+            },
+        );
+        assert!(matches!(
+            small.push_frame(0.0, frame(0)),
+            Err(Error::ImageTooLarge { .. })
+        ));
+    }
+}

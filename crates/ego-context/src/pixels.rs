@@ -1,0 +1,347 @@
+//! Frame pixels: sizing rule, SIMD resizing, JPEG encoding and guarded decoding.
+
+use std::io::Cursor;
+use std::sync::OnceLock;
+
+use base64::Engine as _;
+use fast_image_resize::{FilterType, ResizeAlg, ResizeOptions, Resizer};
+use image::{ImageFormat, ImageReader, RgbImage};
+
+use crate::error::{Error, Result};
+
+/// How images are sized, encoded and guarded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageOptions {
+    /// Height of history frames, pixels (the paper's 240p).
+    pub history_height: u32,
+    /// Height of recent frames, pixels (the paper's 480p).
+    pub recent_height: u32,
+    /// JPEG quality, 1–100.
+    pub jpeg_quality: u8,
+    /// Images whose header announces more pixels than this are rejected
+    /// before decoding (a 20000×20000 PNG would need 1.2 GB).
+    pub max_pixels: u64,
+}
+
+impl Default for ImageOptions {
+    fn default() -> Self {
+        Self {
+            history_height: 240,
+            recent_height: 480,
+            jpeg_quality: 90,
+            max_pixels: 40_000_000,
+        }
+    }
+}
+
+/// The size a `width`×`height` frame takes at `target_height`: the height is
+/// `target_height`, the aspect ratio is kept and the width is rounded to the
+/// nearest even number (ties upward), at least 2. Integer arithmetic only.
+///
+/// ```
+/// use ego_context::target_size;
+/// assert_eq!(target_size(640, 480, 480), (640, 480));
+/// assert_eq!(target_size(640, 480, 240), (320, 240));
+/// assert_eq!(target_size(1280, 720, 480), (854, 480));
+/// assert_eq!(target_size(848, 480, 240), (424, 240));
+/// ```
+pub fn target_size(width: u32, height: u32, target_height: u32) -> (u32, u32) {
+    if height == 0 {
+        return (2, target_height);
+    }
+    // nearest even of w·H/h = 2·round(w·H / 2h) = 2·floor((w·H + h) / 2h)
+    let (w, h, th) = (
+        u64::from(width),
+        u64::from(height),
+        u64::from(target_height),
+    );
+    let half = (w * th + h) / (2 * h);
+    (
+        (2 * half).clamp(2, u64::from(u32::MAX - 1)) as u32,
+        target_height,
+    )
+}
+
+/// A JPEG at its final size, shared by `Arc` between samples and renderings.
+/// Its base64 `data:` URL is computed once, on first use.
+#[derive(Debug)]
+pub struct EncodedImage {
+    jpeg: Vec<u8>,
+    width: u32,
+    height: u32,
+    data_url: OnceLock<String>,
+}
+
+impl EncodedImage {
+    /// Wraps JPEG bytes, reading the size from their header.
+    pub fn from_jpeg(jpeg: Vec<u8>) -> Result<Self> {
+        let origin = "in-memory JPEG";
+        let (format, width, height) = probe(&jpeg, origin)?;
+        if format != ImageFormat::Jpeg {
+            return Err(Error::Decode {
+                message: format!("expected JPEG, found {format:?}"),
+                origin: origin.into(),
+            });
+        }
+        Ok(Self::new(jpeg, width, height))
+    }
+
+    pub(crate) fn new(jpeg: Vec<u8>, width: u32, height: u32) -> Self {
+        Self {
+            jpeg,
+            width,
+            height,
+            data_url: OnceLock::new(),
+        }
+    }
+
+    /// The JPEG bytes.
+    pub fn jpeg(&self) -> &[u8] {
+        &self.jpeg
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// `data:image/jpeg;base64,…`, encoded on first call and kept.
+    pub fn data_url(&self) -> &str {
+        self.data_url.get_or_init(|| {
+            const PREFIX: &str = "data:image/jpeg;base64,";
+            let mut s = String::with_capacity(PREFIX.len() + self.jpeg.len().div_ceil(3) * 4);
+            s.push_str(PREFIX);
+            base64::engine::general_purpose::STANDARD.encode_string(&self.jpeg, &mut s);
+            s
+        })
+    }
+}
+
+impl PartialEq for EncodedImage {
+    fn eq(&self, other: &Self) -> bool {
+        self.width == other.width && self.height == other.height && self.jpeg == other.jpeg
+    }
+}
+
+/// Scales `image` to `target_height` by the [`target_size`] rule (Catmull-Rom,
+/// as PIL's bicubic) and encodes it as JPEG. A frame already at its target
+/// size is encoded without resampling.
+pub fn scale_and_encode(image: &RgbImage, target_height: u32, quality: u8) -> Result<EncodedImage> {
+    let (w, h) = target_size(image.width(), image.height(), target_height);
+    let err = |message: String| Error::Encode {
+        width: image.width(),
+        height: image.height(),
+        message,
+    };
+    if image.width() == 0 || image.height() == 0 || target_height == 0 {
+        return Err(err("zero-sized image".into()));
+    }
+    if (w, h) == image.dimensions() {
+        return encode_jpeg(image, quality);
+    }
+    let mut dst = RgbImage::new(w, h);
+    let options = ResizeOptions::new().resize_alg(ResizeAlg::Convolution(FilterType::CatmullRom));
+    Resizer::new()
+        .resize(image, &mut dst, &options)
+        .map_err(|e| err(e.to_string()))?;
+    encode_jpeg(&dst, quality)
+}
+
+fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<EncodedImage> {
+    let (width, height) = image.dimensions();
+    let err = |message: String| Error::Encode {
+        width,
+        height,
+        message,
+    };
+    let (Ok(w16), Ok(h16)) = (u16::try_from(width), u16::try_from(height)) else {
+        return Err(err("JPEG is limited to 65535 pixels a side".into()));
+    };
+    let mut out = Vec::with_capacity(image.as_raw().len() / 8);
+    jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100))
+        .encode(image.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
+        .map_err(|e| err(e.to_string()))?;
+    Ok(EncodedImage::new(out, width, height))
+}
+
+/// Format and size from the header alone.
+fn probe(bytes: &[u8], origin: &str) -> Result<(ImageFormat, u32, u32)> {
+    let decode_err = |message: String| Error::Decode {
+        message,
+        origin: origin.into(),
+    };
+    let reader = ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| decode_err(e.to_string()))?;
+    let Some(format) = reader.format() else {
+        return Err(decode_err("unknown image format".into()));
+    };
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| decode_err(e.to_string()))?;
+    Ok((format, w, h))
+}
+
+/// Brings encoded image bytes (any format `image` reads) to `target_height`
+/// as JPEG. The header is checked against `max_pixels` before any pixel is
+/// decoded; a JPEG already at its target size is passed through untouched.
+pub(crate) fn prepare_bytes(
+    bytes: Vec<u8>,
+    target_height: u32,
+    options: &ImageOptions,
+    origin: &str,
+) -> Result<EncodedImage> {
+    let (format, width, height) = probe(&bytes, origin)?;
+    if u64::from(width) * u64::from(height) > options.max_pixels {
+        return Err(Error::ImageTooLarge {
+            width,
+            height,
+            limit: options.max_pixels,
+            origin: origin.into(),
+        });
+    }
+    if format == ImageFormat::Jpeg && target_size(width, height, target_height) == (width, height) {
+        return Ok(EncodedImage::new(bytes, width, height));
+    }
+    let decode_err = |message: String| Error::Decode {
+        message,
+        origin: origin.into(),
+    };
+    let mut reader = ImageReader::with_format(Cursor::new(&bytes), format);
+    let mut limits = image::Limits::default();
+    // RGBA16 is the widest decode target of the enabled codecs: 8 bytes a pixel.
+    limits.max_alloc = Some(options.max_pixels.saturating_mul(8).max(1 << 20));
+    reader.limits(limits);
+    let rgb = reader
+        .decode()
+        .map_err(|e| decode_err(e.to_string()))?
+        .into_rgb8();
+    scale_and_encode(&rgb, target_height, options.jpeg_quality)
+}
+
+/// Splits `data:<mime>[;base64],<payload>` and decodes the base64 payload.
+pub(crate) fn decode_data_url(url: &str, origin: &str) -> Result<Vec<u8>> {
+    let err = |message: &str| Error::DataUrl {
+        message: message.into(),
+        origin: origin.into(),
+    };
+    let rest = url
+        .strip_prefix("data:")
+        .ok_or_else(|| err("does not start with `data:`"))?;
+    let (header, payload) = rest
+        .split_once(',')
+        .ok_or_else(|| err("no `,` before the payload"))?;
+    if !header.split(';').any(|p| p.eq_ignore_ascii_case("base64")) {
+        return Err(err("only base64 payloads are supported"));
+    }
+    base64::engine::general_purpose::STANDARD
+        .decode(payload.trim())
+        .map_err(|e| Error::DataUrl {
+            message: e.to_string(),
+            origin: origin.into(),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gradient(w: u32, h: u32) -> RgbImage {
+        RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x + y) % 256) as u8])
+        })
+    }
+
+    #[test]
+    fn target_sizes_of_common_cameras() {
+        assert_eq!(target_size(640, 480, 480), (640, 480));
+        assert_eq!(target_size(640, 480, 240), (320, 240));
+        assert_eq!(target_size(1280, 720, 480), (854, 480)); // 853.33 → 854
+        assert_eq!(target_size(1280, 720, 240), (426, 240)); // 426.67 → 426
+        assert_eq!(target_size(848, 480, 480), (848, 480));
+        assert_eq!(target_size(848, 480, 240), (424, 240));
+        assert_eq!(target_size(1, 1000, 240), (2, 240));
+        assert_eq!(target_size(641, 480, 480), (642, 480)); // 641 is odd: nearest even, tie upward
+    }
+
+    #[test]
+    fn resizes_and_encodes_each_camera_size() {
+        for ((w, h), recent, history) in [
+            ((640, 480), (640, 480), (320, 240)),
+            ((1280, 720), (854, 480), (426, 240)),
+            ((848, 480), (848, 480), (424, 240)),
+        ] {
+            let img = gradient(w, h);
+            for (height, want) in [(480, recent), (240, history)] {
+                let enc = scale_and_encode(&img, height, 90).unwrap();
+                assert_eq!((enc.width(), enc.height()), want);
+                let back =
+                    image::load_from_memory_with_format(enc.jpeg(), ImageFormat::Jpeg).unwrap();
+                assert_eq!((back.width(), back.height()), want, "{w}x{h} at {height}p");
+            }
+        }
+    }
+
+    #[test]
+    fn resampling_keeps_content() {
+        // a flat grey frame stays grey after resize + JPEG
+        let img = RgbImage::from_pixel(1280, 720, image::Rgb([120, 120, 120]));
+        let enc = scale_and_encode(&img, 240, 90).unwrap();
+        let back = image::load_from_memory(enc.jpeg()).unwrap().into_rgb8();
+        assert!(
+            back.pixels()
+                .all(|p| p.0.iter().all(|&c| (118..=122).contains(&c)))
+        );
+    }
+
+    #[test]
+    fn data_url_round_trip() {
+        let enc = scale_and_encode(&gradient(64, 48), 48, 90).unwrap();
+        let url = enc.data_url();
+        assert!(url.starts_with("data:image/jpeg;base64,/9j/"));
+        assert_eq!(decode_data_url(url, "t").unwrap(), enc.jpeg());
+        assert!(matches!(
+            decode_data_url("data:image/png,abc", "t"),
+            Err(Error::DataUrl { .. })
+        ));
+        assert!(matches!(
+            decode_data_url("data:image/png;base64", "t"),
+            Err(Error::DataUrl { .. })
+        ));
+        assert!(matches!(
+            decode_data_url("data:;base64,@@@", "t"),
+            Err(Error::DataUrl { .. })
+        ));
+    }
+
+    #[test]
+    fn jpeg_at_target_size_passes_through() {
+        let enc = scale_and_encode(&gradient(640, 480), 480, 90).unwrap();
+        let bytes = enc.jpeg().to_vec();
+        let again = prepare_bytes(bytes.clone(), 480, &ImageOptions::default(), "t").unwrap();
+        assert_eq!(again.jpeg(), bytes);
+        let smaller = prepare_bytes(bytes, 240, &ImageOptions::default(), "t").unwrap();
+        assert_eq!((smaller.width(), smaller.height()), (320, 240));
+    }
+
+    #[test]
+    fn undecodable_bytes_are_an_error() {
+        let e = prepare_bytes(
+            b"not an image at all".to_vec(),
+            240,
+            &ImageOptions::default(),
+            "x.jpg",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("x.jpg"), "{e}");
+        // a JPEG header cut short
+        let enc = scale_and_encode(&gradient(64, 48), 48, 90).unwrap();
+        let cut = enc.jpeg()[..enc.jpeg().len() / 3].to_vec();
+        assert!(prepare_bytes(cut, 240, &ImageOptions::default(), "cut.jpg").is_err());
+    }
+}
