@@ -13,6 +13,32 @@ pub enum Error {
         /// What it must be.
         reason: &'static str,
     },
+    /// A safety limit that cannot be used.
+    #[error("invalid safety limit: {field} = {value} (must be finite and positive)")]
+    InvalidLimit {
+        /// The limit, e.g. `max_vx`.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A body, head, camera or skill driver failed.
+    #[error("{component} failed: {message}")]
+    Driver {
+        /// Which part: `body`, `head`, `camera`, `skills`.
+        component: &'static str,
+        /// What went wrong.
+        message: String,
+    },
+    /// A camera frame too old to act on.
+    #[error("stale camera frame {frame_id}: {age_s:.3} s old (limit {limit_s:.3} s)")]
+    StaleFrame {
+        /// The frame.
+        frame_id: u64,
+        /// Its age, seconds.
+        age_s: f64,
+        /// The limit, seconds.
+        limit_s: f64,
+    },
     /// A motion mode name that is not `merged` or `sequential`.
     #[error("unknown motion mode `{0}` (expected `merged` or `sequential`)")]
     UnknownMotionMode(String),

@@ -13,9 +13,19 @@
 //! ```
 
 mod error;
+mod executor;
 mod planner;
+mod safety;
 mod segment;
+mod stop;
+mod traits;
+mod watchdog;
 
 pub use self::error::{Error, Result};
+pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
+pub use self::safety::{Ramp, SafetyLimits};
 pub use self::segment::Segment;
+pub use self::stop::{StopCause, StopHandle};
+pub use self::traits::{Body, Camera, CommandOutcome, Frame, Odometry, SkillOutcome, Skills};
+pub use self::watchdog::Watchdog;

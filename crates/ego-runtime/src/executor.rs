@@ -1,0 +1,487 @@
+//! The executor: plans actions into segments, passes every command through the
+//! safety layer, holds them on the body in short fresh commands under the
+//! watchdog, and routes natural language actions to the skills.
+
+use std::time::Duration;
+
+use ego_action::{Action, Route};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::planner::{PlanStep, Planner, PlannerConfig};
+use crate::safety::{Ramp, SafetyLimits};
+use crate::segment::Segment;
+use crate::stop::{StopCause, StopHandle};
+use crate::traits::{Body, SkillOutcome, Skills};
+use crate::watchdog::Watchdog;
+
+/// Executor settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExecutorConfig {
+    /// How actions become segments.
+    pub planner: PlannerConfig,
+    /// The safety limits.
+    pub safety: SafetyLimits,
+    /// A natural language action at the end of a decision ends the episode (the
+    /// paper's implicit stop).
+    pub final_nla_stops: bool,
+}
+
+impl Default for ExecutorConfig {
+    fn default() -> ExecutorConfig {
+        ExecutorConfig {
+            planner: PlannerConfig::default(),
+            safety: SafetyLimits::default(),
+            final_nla_stops: true,
+        }
+    }
+}
+
+/// One skill call and its result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SkillRecord {
+    /// The action text.
+    pub action: String,
+    /// Where it was routed.
+    pub route: Route,
+    /// What the skill said.
+    pub outcome: SkillOutcome,
+}
+
+/// What executing one decision did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ExecutionReport {
+    /// The planned segments, before the safety layer.
+    pub planned: Vec<Segment>,
+    /// Commands sent to the body.
+    pub commands: usize,
+    /// Seconds of motion commanded.
+    pub commanded_s: f64,
+    /// Collisions (the rest of the plan is dropped after one).
+    pub collisions: u32,
+    /// Skill calls.
+    pub skills: Vec<SkillRecord>,
+    /// Set when the decision ends the episode (`Stop and no action`, or a
+    /// terminal NLA).
+    pub ending: Option<StopCause>,
+    /// Set when a stop request (watchdog, operator) cut the plan short.
+    pub preempted: Option<StopCause>,
+}
+
+/// Runs decisions on a body and skills.
+pub struct Executor {
+    planner: Planner,
+    config: ExecutorConfig,
+    ramp: Ramp,
+}
+
+/// The parts an executor drives for one decision.
+pub struct Drive<'a> {
+    /// The body.
+    pub body: &'a mut dyn Body,
+    /// The skills.
+    pub skills: &'a mut dyn Skills,
+    /// The watchdog watching the body.
+    pub watchdog: &'a Watchdog,
+}
+
+impl Executor {
+    /// An executor with validated settings.
+    pub fn new(config: ExecutorConfig) -> Result<Executor> {
+        config.safety.validate()?;
+        Ok(Executor {
+            planner: Planner::new(config.planner)?,
+            config,
+            ramp: Ramp::default(),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &ExecutorConfig {
+        &self.config
+    }
+
+    /// A watchdog for `stop`, with this executor's period.
+    pub fn watchdog(&self, stop: StopHandle) -> Watchdog {
+        Watchdog::start(Duration::from_secs_f64(self.config.safety.watchdog_s), stop)
+    }
+
+    /// Executes one decision's actions. The body is always stopped at the end,
+    /// whatever happened; driver errors are returned after that stop.
+    pub fn execute(
+        &mut self,
+        actions: &[Action],
+        drive: &mut Drive<'_>,
+    ) -> Result<ExecutionReport> {
+        let stop = drive.body.stop_handle();
+        let mut report = ExecutionReport::default();
+        drive.watchdog.arm();
+        let result = self.run_steps(actions, drive, &stop, &mut report);
+        drive.watchdog.disarm();
+        self.ramp.reset();
+        let cause = stop.cause().unwrap_or(StopCause::PlanDone);
+        let stopped = drive.body.stop(&cause);
+        if stop.is_raised() && report.preempted.is_none() {
+            report.preempted = Some(cause);
+        }
+        stop.clear();
+        result?;
+        stopped?;
+        Ok(report)
+    }
+
+    fn run_steps(
+        &mut self,
+        actions: &[Action],
+        drive: &mut Drive<'_>,
+        stop: &StopHandle,
+        report: &mut ExecutionReport,
+    ) -> Result<()> {
+        let steps = self.planner.plan_steps(actions);
+        report.planned = steps
+            .iter()
+            .filter_map(|s| {
+                if let PlanStep::Move(seg) = s {
+                    Some(*seg)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        let last_is_nla = actions
+            .last()
+            .is_some_and(|a| a.is_nla() && *a != Action::Stop);
+        for (i, step) in steps.iter().enumerate() {
+            match step {
+                PlanStep::Move(seg) => {
+                    if !self.hold(seg, drive, stop, report)? {
+                        return Ok(());
+                    }
+                }
+                PlanStep::Nla(action) => {
+                    if !self.settle(drive, stop, report)? {
+                        return Ok(());
+                    }
+                    let outcome = run_skill(action, drive.skills)?;
+                    report.skills.push(SkillRecord {
+                        action: action.to_string(),
+                        route: action.route(),
+                        outcome,
+                    });
+                    if self.config.final_nla_stops && last_is_nla && i + 1 == steps.len() {
+                        report.ending = Some(StopCause::TerminalAction);
+                    }
+                }
+                PlanStep::Stop => {
+                    self.settle(drive, stop, report)?;
+                    report.ending = Some(StopCause::PolicyStop);
+                    return Ok(());
+                }
+            }
+        }
+        self.settle(drive, stop, report)?;
+        Ok(())
+    }
+
+    /// Holds one segment through the safety layer in fresh short commands.
+    /// Returns false when the plan must end (stop request or collision).
+    fn hold(
+        &mut self,
+        seg: &Segment,
+        drive: &mut Drive<'_>,
+        stop: &StopHandle,
+        report: &mut ExecutionReport,
+    ) -> Result<bool> {
+        let limits = self.config.safety;
+        let target = limits.clamp(seg);
+        let mut remaining = target.duration;
+        while remaining > 1e-9 {
+            let dt = remaining.min(limits.max_command_s);
+            let cmd = self.ramp.toward(&target, dt, &limits);
+            if !self.send(&cmd, drive, stop, report)? {
+                return Ok(false);
+            }
+            remaining -= dt;
+        }
+        Ok(true)
+    }
+
+    /// Ramps the commanded velocity down to rest (the deceleration tail that
+    /// gives back what the ramp-up lagged).
+    fn settle(
+        &mut self,
+        drive: &mut Drive<'_>,
+        stop: &StopHandle,
+        report: &mut ExecutionReport,
+    ) -> Result<bool> {
+        let limits = self.config.safety;
+        let still = Segment::default();
+        // Bounded: from the largest speed at the smallest acceleration.
+        let max_ticks = 1
+            + ((limits.max_vx.max(limits.max_vy) / limits.max_accel)
+                .max(limits.max_wz / limits.max_yaw_accel)
+                / limits.max_command_s)
+                .ceil() as usize;
+        for _ in 0..max_ticks {
+            if self.ramp.last().is_still() || is_zero_velocity(&self.ramp.last()) {
+                break;
+            }
+            let cmd = self.ramp.toward(&still, limits.max_command_s, &limits);
+            if !self.send(&cmd, drive, stop, report)? {
+                return Ok(false);
+            }
+        }
+        self.ramp.reset();
+        Ok(true)
+    }
+
+    fn send(
+        &mut self,
+        cmd: &Segment,
+        drive: &mut Drive<'_>,
+        stop: &StopHandle,
+        report: &mut ExecutionReport,
+    ) -> Result<bool> {
+        if stop.is_raised() {
+            return Ok(false);
+        }
+        drive.watchdog.feed();
+        let outcome = drive.body.command(cmd)?;
+        report.commands += 1;
+        report.commanded_s += outcome.executed_s;
+        if outcome.preempted || stop.is_raised() {
+            return Ok(false);
+        }
+        if outcome.collided {
+            report.collisions += 1;
+            self.ramp.reset();
+            return Ok(false);
+        }
+        Ok(true)
+    }
+}
+
+fn is_zero_velocity(s: &Segment) -> bool {
+    s.vx == 0.0 && s.vy == 0.0 && s.wz == 0.0 && s.vz == 0.0 && s.pitch_rate == 0.0
+}
+
+fn run_skill(action: &Action, skills: &mut dyn Skills) -> Result<SkillOutcome> {
+    match action {
+        Action::Speech(s) => skills.speak(s.verb(), s.utterance()),
+        Action::Interaction(i) => skills.interact(i.preset(), i.text()),
+        Action::Manipulation(m) => skills.manipulate(m.text()),
+        Action::Motion(_) | Action::Stop => Ok(SkillOutcome::failed("not a skill action")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::traits::{CommandOutcome, Odometry};
+
+    /// A body that integrates commands exactly and records them; optionally
+    /// collides after some commands or blocks inside one.
+    #[derive(Default)]
+    struct RecordingBody {
+        odo: Odometry,
+        commands: Vec<Segment>,
+        stops: Vec<StopCause>,
+        handle: StopHandle,
+        collide_after: Option<usize>,
+        block_on: Option<usize>,
+    }
+
+    impl Body for RecordingBody {
+        fn command(&mut self, s: &Segment) -> Result<CommandOutcome> {
+            self.commands.push(*s);
+            if self.block_on == Some(self.commands.len()) {
+                // A hung driver: wait until the watchdog raises the stop.
+                for _ in 0..400 {
+                    if self.handle.is_raised() {
+                        return Ok(CommandOutcome {
+                            preempted: true,
+                            ..CommandOutcome::default()
+                        });
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            }
+            if self.collide_after.is_some_and(|n| self.commands.len() > n) {
+                return Ok(CommandOutcome {
+                    collided: true,
+                    ..CommandOutcome::default()
+                });
+            }
+            let (c, s_) = (self.odo.yaw.cos(), self.odo.yaw.sin());
+            self.odo.x += (s.vx * c - s.vy * s_) * s.duration;
+            self.odo.y += (s.vx * s_ + s.vy * c) * s.duration;
+            self.odo.yaw += s.wz * s.duration;
+            self.odo.t += s.duration;
+            Ok(CommandOutcome {
+                executed_s: s.duration,
+                ..CommandOutcome::default()
+            })
+        }
+        fn stop(&mut self, cause: &StopCause) -> Result<()> {
+            self.stops.push(cause.clone());
+            Ok(())
+        }
+        fn odometry(&mut self) -> Result<Odometry> {
+            Ok(self.odo)
+        }
+        fn stop_handle(&self) -> StopHandle {
+            self.handle.clone()
+        }
+        fn now(&self) -> f64 {
+            self.odo.t
+        }
+    }
+
+    #[derive(Default)]
+    struct RecordingSkills(Vec<String>);
+
+    impl Skills for RecordingSkills {
+        fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome> {
+            self.0.push(format!("speak {verb} {utterance}"));
+            Ok(SkillOutcome::ok("spoken"))
+        }
+        fn interact(&mut self, preset: &str, _text: &str) -> Result<SkillOutcome> {
+            self.0.push(format!("preset {preset}"));
+            Ok(SkillOutcome::ok("done"))
+        }
+        fn manipulate(&mut self, command: &str) -> Result<SkillOutcome> {
+            self.0.push(format!("manipulate {command}"));
+            Ok(SkillOutcome::failed("nothing to grab"))
+        }
+    }
+
+    fn run(text: &str, body: &mut RecordingBody, skills: &mut RecordingSkills) -> ExecutionReport {
+        let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
+        let watchdog = ex.watchdog(body.stop_handle());
+        let actions = ego_action::parse(text).unwrap();
+        ex.execute(
+            &actions,
+            &mut Drive {
+                body,
+                skills,
+                watchdog: &watchdog,
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn commands_obey_the_limits_and_the_plan_ends_stopped() {
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        let r = run(
+            "Turn left 90 degrees; Move forward 2.0 meters",
+            &mut body,
+            &mut skills,
+        );
+        let l = SafetyLimits::default();
+        let mut prev = Segment::default();
+        for c in &body.commands {
+            assert!(c.duration <= l.max_command_s + 1e-12);
+            assert!(c.vx.abs() <= l.max_vx + 1e-12 && c.wz.abs() <= l.max_wz + 1e-12);
+            assert!((c.vx - prev.vx).abs() <= l.max_accel * c.duration + 1e-9);
+            assert!((c.wz - prev.wz).abs() <= l.max_yaw_accel * c.duration + 1e-9);
+            prev = *c;
+        }
+        assert!(
+            prev.vx.abs() < 1e-9 && prev.wz.abs() < 1e-9,
+            "the last command is at rest"
+        );
+        assert_eq!(body.stops, [StopCause::PlanDone]);
+        assert_eq!(r.commands, body.commands.len());
+        assert!(r.ending.is_none() && r.preempted.is_none());
+    }
+
+    #[test]
+    fn ramped_execution_keeps_the_planned_displacement() {
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        run("Move forward 2.0 meters", &mut body, &mut skills);
+        assert!((body.odo.x - 2.0).abs() < 0.02, "x = {}", body.odo.x);
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        run("Turn left 90 degrees", &mut body, &mut skills);
+        assert!(
+            (body.odo.yaw - std::f64::consts::FRAC_PI_2).abs() < 0.02,
+            "yaw = {}",
+            body.odo.yaw
+        );
+    }
+
+    #[test]
+    fn stop_ends_the_decision_and_skips_the_rest() {
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        let r = run(
+            "Stop and no action; Move forward 1 meter",
+            &mut body,
+            &mut skills,
+        );
+        assert_eq!(r.ending, Some(StopCause::PolicyStop));
+        assert!(body.commands.is_empty());
+    }
+
+    #[test]
+    fn a_final_nla_is_an_implicit_stop_and_a_middle_one_is_not() {
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        let r = run(
+            "Move forward 0.3 m; Say hi to the man",
+            &mut body,
+            &mut skills,
+        );
+        assert_eq!(r.ending, Some(StopCause::TerminalAction));
+        assert_eq!(skills.0, ["preset say_hi"]);
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        let r = run("Ask \"Where?\"; Move forward 0.3 m", &mut body, &mut skills);
+        assert!(r.ending.is_none());
+        assert_eq!(skills.0, ["speak ask Where?"]);
+        assert_eq!(r.skills[0].route, Route::Speech);
+    }
+
+    #[test]
+    fn the_body_is_still_before_a_skill_runs() {
+        let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
+        let r = run("Move forward 1 m; Pick up the cup", &mut body, &mut skills);
+        let last = body.commands.last().unwrap();
+        assert!(last.vx.abs() < 1e-9);
+        assert!(!r.skills[0].outcome.success);
+        assert_eq!(r.skills[0].outcome.reason, "nothing to grab");
+    }
+
+    #[test]
+    fn a_collision_drops_the_rest_of_the_plan() {
+        let mut body = RecordingBody {
+            collide_after: Some(3),
+            ..RecordingBody::default()
+        };
+        let mut skills = RecordingSkills::default();
+        let r = run("Move forward 2 m; Pick up the cup", &mut body, &mut skills);
+        assert_eq!(r.collisions, 1);
+        assert_eq!(body.commands.len(), 4);
+        assert!(skills.0.is_empty());
+        assert_eq!(body.stops, [StopCause::PlanDone]);
+    }
+
+    #[test]
+    fn the_watchdog_stops_a_body_whose_command_hangs() {
+        let mut body = RecordingBody {
+            block_on: Some(2),
+            ..RecordingBody::default()
+        };
+        let mut skills = RecordingSkills::default();
+        let r = run("Move forward 2 m", &mut body, &mut skills);
+        assert_eq!(r.preempted, Some(StopCause::Watchdog));
+        assert_eq!(body.stops, [StopCause::Watchdog]);
+        assert_eq!(
+            body.commands.len(),
+            2,
+            "nothing is sent after the watchdog fired"
+        );
+        assert!(
+            !body.handle.is_raised(),
+            "the flag is cleared for the next plan"
+        );
+    }
+}

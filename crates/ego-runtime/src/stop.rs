@@ -1,0 +1,120 @@
+//! Stop requests: why motion stopped, and a handle that stops a body from
+//! another thread.
+
+use std::fmt;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+
+/// Why the body was stopped.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "cause", content = "detail", rename_all = "snake_case")]
+pub enum StopCause {
+    /// The plan finished (the end of every plan stops the body).
+    PlanDone,
+    /// The model said `Stop and no action`.
+    PolicyStop,
+    /// A terminal natural language action ended the episode.
+    TerminalAction,
+    /// The policy returned an error.
+    PolicyError(String),
+    /// The policy did not answer in time.
+    PolicyTimeout,
+    /// The policy's answer could not be parsed or held nothing usable.
+    Unusable(String),
+    /// No fresh command arrived within the watchdog period.
+    Watchdog,
+    /// A stop was requested (operator, emergency stop).
+    Requested(String),
+    /// A driver failed (body, camera, skills).
+    Fault(String),
+    /// The episode's step limit.
+    StepLimit,
+}
+
+impl fmt::Display for StopCause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopCause::PlanDone => f.write_str("plan done"),
+            StopCause::PolicyStop => f.write_str("policy said stop"),
+            StopCause::TerminalAction => f.write_str("terminal action"),
+            StopCause::PolicyError(e) => write!(f, "policy error: {e}"),
+            StopCause::PolicyTimeout => f.write_str("policy timeout"),
+            StopCause::Unusable(e) => write!(f, "unusable decision: {e}"),
+            StopCause::Watchdog => f.write_str("watchdog: no fresh command"),
+            StopCause::Requested(who) => write!(f, "stop requested by {who}"),
+            StopCause::Fault(e) => write!(f, "fault: {e}"),
+            StopCause::StepLimit => f.write_str("step limit"),
+        }
+    }
+}
+
+/// A cloneable, thread-safe stop flag. A body checks it while it holds a
+/// command and stops at once when it is raised; raising it never blocks.
+#[derive(Clone, Default)]
+pub struct StopHandle {
+    raised: Arc<AtomicBool>,
+    cause: Arc<Mutex<Option<StopCause>>>,
+    on_raise: Option<Arc<dyn Fn() + Send + Sync>>,
+}
+
+impl fmt::Debug for StopHandle {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("StopHandle")
+            .field("raised", &self.is_raised())
+            .field("cause", &self.cause())
+            .field("on_raise", &self.on_raise.is_some())
+            .finish()
+    }
+}
+
+impl StopHandle {
+    /// A new, lowered flag.
+    pub fn new() -> StopHandle {
+        StopHandle::default()
+    }
+
+    /// A flag that also runs `on_raise` when raised (a robot driver sends its
+    /// stop command from there, without waiting for the executor).
+    pub fn with_callback(on_raise: Arc<dyn Fn() + Send + Sync>) -> StopHandle {
+        StopHandle {
+            on_raise: Some(on_raise),
+            ..StopHandle::default()
+        }
+    }
+
+    /// Raises the flag with its cause (the first cause raised is kept).
+    pub fn raise(&self, cause: StopCause) {
+        {
+            let mut c = self.cause.lock().unwrap_or_else(PoisonError::into_inner);
+            if c.is_none() {
+                *c = Some(cause);
+            }
+        }
+        self.raised.store(true, Ordering::SeqCst);
+        if let Some(f) = &self.on_raise {
+            f();
+        }
+    }
+
+    /// Why the flag was raised, if it is.
+    pub fn cause(&self) -> Option<StopCause> {
+        if !self.is_raised() {
+            return None;
+        }
+        self.cause
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+
+    /// Whether the flag is raised.
+    pub fn is_raised(&self) -> bool {
+        self.raised.load(Ordering::SeqCst)
+    }
+
+    /// Lowers the flag (the executor does, before a new plan).
+    pub fn clear(&self) {
+        self.raised.store(false, Ordering::SeqCst);
+        *self.cause.lock().unwrap_or_else(PoisonError::into_inner) = None;
+    }
+}

@@ -1,0 +1,115 @@
+//! What the executor drives: body, head, camera and skills. The simulator
+//! implements these now; the robot drivers implement the same traits, so the
+//! executor that runs in the benchmark is the executor that runs on the robot.
+
+use std::sync::Arc;
+
+use image::RgbImage;
+
+use crate::error::Result;
+use crate::segment::Segment;
+use crate::stop::{StopCause, StopHandle};
+
+/// Where the body believes it is (odometry frame: x forward at start, z up,
+/// yaw counter-clockwise), with the time of the reading.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Odometry {
+    /// Position, metres.
+    pub x: f64,
+    /// Position, metres.
+    pub y: f64,
+    /// Heading, radians.
+    pub yaw: f64,
+    /// Body height offset from standing, metres (≤ 0 when crouched).
+    pub height: f64,
+    /// Head pitch, radians (positive up).
+    pub pitch: f64,
+    /// Time of the reading, seconds on the body's clock.
+    pub t: f64,
+}
+
+/// What happened while a velocity command was held.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommandOutcome {
+    /// Seconds of the command actually executed.
+    pub executed_s: f64,
+    /// The body touched something and stopped (or slid) there.
+    pub collided: bool,
+    /// The command was cut short by a stop request.
+    pub preempted: bool,
+}
+
+/// A walking body with head pitch and adjustable height.
+pub trait Body: Send {
+    /// Holds a velocity command for its duration (body frame, SI units), or
+    /// until the stop handle fires. Blocks until then: real time on a robot,
+    /// simulated time in the simulator.
+    fn command(&mut self, segment: &Segment) -> Result<CommandOutcome>;
+
+    /// Stops all motion now.
+    fn stop(&mut self, cause: &StopCause) -> Result<()>;
+
+    /// The current odometry.
+    fn odometry(&mut self) -> Result<Odometry>;
+
+    /// A handle that stops this body from another thread (the watchdog).
+    fn stop_handle(&self) -> StopHandle;
+
+    /// The body's clock, seconds (simulated time in the simulator).
+    fn now(&self) -> f64;
+}
+
+/// An egocentric RGB frame with its capture time.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Increasing frame number.
+    pub id: u64,
+    /// Capture time, seconds on the body's clock.
+    pub t: f64,
+    /// The pixels.
+    pub image: Arc<RgbImage>,
+}
+
+/// The head camera.
+pub trait Camera: Send {
+    /// The newest frame.
+    fn capture(&mut self) -> Result<Frame>;
+}
+
+/// The result of a skill call.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SkillOutcome {
+    /// Whether the skill did what was asked.
+    pub success: bool,
+    /// What it resolved to, or why it failed.
+    pub reason: String,
+}
+
+impl SkillOutcome {
+    /// A success with its description.
+    pub fn ok(reason: impl Into<String>) -> SkillOutcome {
+        SkillOutcome {
+            success: true,
+            reason: reason.into(),
+        }
+    }
+
+    /// A failure with its reason.
+    pub fn failed(reason: impl Into<String>) -> SkillOutcome {
+        SkillOutcome {
+            success: false,
+            reason: reason.into(),
+        }
+    }
+}
+
+/// The natural-language skills: speech, preset interactions, manipulation.
+pub trait Skills: Send {
+    /// Says an utterance (`verb` is `ask`, `speak`, …).
+    fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome>;
+    /// Runs a preset interaction (`say_hi`, `shake_hands`, …); `text` is the
+    /// whole action text, naming whom it is for.
+    fn interact(&mut self, preset: &str, text: &str) -> Result<SkillOutcome>;
+    /// Runs a manipulation command (`Pick up the cup`).
+    fn manipulate(&mut self, command: &str) -> Result<SkillOutcome>;
+}

@@ -1,0 +1,122 @@
+//! The watchdog: a thread that stops the body when no fresh command arrives
+//! within its period while a plan runs.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::stop::{StopCause, StopHandle};
+
+struct Shared {
+    armed: AtomicBool,
+    fired: AtomicBool,
+    quit: AtomicBool,
+    last_feed: Mutex<Instant>,
+}
+
+/// A running watchdog. It checks on its own thread (wall-clock time) and, when
+/// armed and starved for longer than its period, raises the stop handle once.
+/// Dropping it ends the thread.
+pub struct Watchdog {
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Watchdog {
+    /// Starts a watchdog that raises `stop` after `period` without a feed.
+    pub fn start(period: Duration, stop: StopHandle) -> Watchdog {
+        let shared = Arc::new(Shared {
+            armed: AtomicBool::new(false),
+            fired: AtomicBool::new(false),
+            quit: AtomicBool::new(false),
+            last_feed: Mutex::new(Instant::now()),
+        });
+        let s = Arc::clone(&shared);
+        let tick = (period / 10).max(Duration::from_millis(1));
+        let thread = std::thread::spawn(move || {
+            while !s.quit.load(Ordering::SeqCst) {
+                std::thread::sleep(tick);
+                if !s.armed.load(Ordering::SeqCst) {
+                    continue;
+                }
+                let last = *s.last_feed.lock().unwrap_or_else(PoisonError::into_inner);
+                if last.elapsed() > period && !s.fired.swap(true, Ordering::SeqCst) {
+                    s.armed.store(false, Ordering::SeqCst);
+                    stop.raise(StopCause::Watchdog);
+                }
+            }
+        });
+        Watchdog {
+            shared,
+            thread: Some(thread),
+        }
+    }
+
+    /// Marks a fresh command.
+    pub fn feed(&self) {
+        *self
+            .shared
+            .last_feed
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner) = Instant::now();
+    }
+
+    /// Starts watching (a plan begins); feeds once.
+    pub fn arm(&self) {
+        self.feed();
+        self.shared.fired.store(false, Ordering::SeqCst);
+        self.shared.armed.store(true, Ordering::SeqCst);
+    }
+
+    /// Stops watching (the plan ended and the body was stopped).
+    pub fn disarm(&self) {
+        self.shared.armed.store(false, Ordering::SeqCst);
+    }
+
+    /// Whether it fired since it was last armed.
+    pub fn fired(&self) -> bool {
+        self.shared.fired.load(Ordering::SeqCst)
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.shared.quit.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            // The thread only sleeps and checks flags; it ends within a tick.
+            let _ = t.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fires_when_starved_and_not_when_fed() {
+        let stop = StopHandle::new();
+        // Wide margins so a loaded CI machine cannot make it flaky.
+        let w = Watchdog::start(Duration::from_millis(400), stop.clone());
+        w.arm();
+        for _ in 0..10 {
+            std::thread::sleep(Duration::from_millis(10));
+            w.feed();
+        }
+        assert!(!stop.is_raised(), "fed every 10 ms, period 400 ms");
+        std::thread::sleep(Duration::from_millis(1500));
+        assert!(stop.is_raised());
+        assert_eq!(stop.cause(), Some(StopCause::Watchdog));
+        assert!(w.fired());
+    }
+
+    #[test]
+    fn disarmed_never_fires() {
+        let stop = StopHandle::new();
+        let w = Watchdog::start(Duration::from_millis(20), stop.clone());
+        std::thread::sleep(Duration::from_millis(100));
+        assert!(!stop.is_raised());
+        drop(w);
+    }
+}
