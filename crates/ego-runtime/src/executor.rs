@@ -67,6 +67,8 @@ pub struct ExecutionReport {
     pub ending: Option<StopCause>,
     /// Set when a stop request (watchdog, operator) cut the plan short.
     pub preempted: Option<StopCause>,
+    /// Time spent planning, milliseconds.
+    pub plan_ms: f64,
 }
 
 /// Runs decisions on a body and skills.
@@ -120,7 +122,10 @@ impl Executor {
         let result = self.run_steps(actions, drive, &stop, &mut report);
         drive.watchdog.disarm();
         self.ramp.reset();
-        let cause = stop.cause().unwrap_or(StopCause::PlanDone);
+        let cause = stop
+            .cause()
+            .or_else(|| report.ending.clone())
+            .unwrap_or(StopCause::PlanDone);
         let stopped = drive.body.stop(&cause);
         if stop.is_raised() && report.preempted.is_none() {
             report.preempted = Some(cause);
@@ -138,7 +143,9 @@ impl Executor {
         stop: &StopHandle,
         report: &mut ExecutionReport,
     ) -> Result<()> {
+        let t = std::time::Instant::now();
         let steps = self.planner.plan_steps(actions);
+        report.plan_ms = t.elapsed().as_secs_f64() * 1e3;
         report.planned = steps
             .iter()
             .filter_map(|s| {
@@ -278,83 +285,7 @@ fn run_skill(action: &Action, skills: &mut dyn Skills) -> Result<SkillOutcome> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::traits::{CommandOutcome, Odometry};
-
-    /// A body that integrates commands exactly and records them; optionally
-    /// collides after some commands or blocks inside one.
-    #[derive(Default)]
-    struct RecordingBody {
-        odo: Odometry,
-        commands: Vec<Segment>,
-        stops: Vec<StopCause>,
-        handle: StopHandle,
-        collide_after: Option<usize>,
-        block_on: Option<usize>,
-    }
-
-    impl Body for RecordingBody {
-        fn command(&mut self, s: &Segment) -> Result<CommandOutcome> {
-            self.commands.push(*s);
-            if self.block_on == Some(self.commands.len()) {
-                // A hung driver: wait until the watchdog raises the stop.
-                for _ in 0..400 {
-                    if self.handle.is_raised() {
-                        return Ok(CommandOutcome {
-                            preempted: true,
-                            ..CommandOutcome::default()
-                        });
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-            }
-            if self.collide_after.is_some_and(|n| self.commands.len() > n) {
-                return Ok(CommandOutcome {
-                    collided: true,
-                    ..CommandOutcome::default()
-                });
-            }
-            let (c, s_) = (self.odo.yaw.cos(), self.odo.yaw.sin());
-            self.odo.x += (s.vx * c - s.vy * s_) * s.duration;
-            self.odo.y += (s.vx * s_ + s.vy * c) * s.duration;
-            self.odo.yaw += s.wz * s.duration;
-            self.odo.t += s.duration;
-            Ok(CommandOutcome {
-                executed_s: s.duration,
-                ..CommandOutcome::default()
-            })
-        }
-        fn stop(&mut self, cause: &StopCause) -> Result<()> {
-            self.stops.push(cause.clone());
-            Ok(())
-        }
-        fn odometry(&mut self) -> Result<Odometry> {
-            Ok(self.odo)
-        }
-        fn stop_handle(&self) -> StopHandle {
-            self.handle.clone()
-        }
-        fn now(&self) -> f64 {
-            self.odo.t
-        }
-    }
-
-    #[derive(Default)]
-    struct RecordingSkills(Vec<String>);
-
-    impl Skills for RecordingSkills {
-        fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome> {
-            self.0.push(format!("speak {verb} {utterance}"));
-            Ok(SkillOutcome::ok("spoken"))
-        }
-        fn interact(&mut self, preset: &str, _text: &str) -> Result<SkillOutcome> {
-            self.0.push(format!("preset {preset}"));
-            Ok(SkillOutcome::ok("done"))
-        }
-        fn manipulate(&mut self, command: &str) -> Result<SkillOutcome> {
-            self.0.push(format!("manipulate {command}"));
-            Ok(SkillOutcome::failed("nothing to grab"))
-        }
-    }
+    use crate::testkit::{RecordingBody, RecordingSkills};
 
     fn run(text: &str, body: &mut RecordingBody, skills: &mut RecordingSkills) -> ExecutionReport {
         let mut ex = Executor::new(ExecutorConfig::default()).unwrap();

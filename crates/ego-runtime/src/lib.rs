@@ -12,15 +12,19 @@
 //! assert_eq!(segments.len(), 1); // merged into one arc
 //! ```
 
+mod agent;
 mod error;
 mod executor;
 mod planner;
 mod safety;
 mod segment;
 mod stop;
+#[cfg(test)]
+mod testkit;
 mod traits;
 mod watchdog;
 
+pub use self::agent::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord, StepTimings};
 pub use self::error::{Error, Result};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};

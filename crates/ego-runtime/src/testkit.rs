@@ -1,0 +1,111 @@
+//! Test doubles for the executor and agent tests: a body that integrates
+//! commands exactly, skills that record calls, a camera on the body's clock.
+
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use image::RgbImage;
+
+use crate::error::Result;
+use crate::segment::Segment;
+use crate::stop::{StopCause, StopHandle};
+use crate::traits::{Body, Camera, CommandOutcome, Frame, Odometry, SkillOutcome, Skills};
+
+/// A body that integrates commands exactly and records them; optionally
+/// collides after some commands or blocks inside one.
+#[derive(Default)]
+pub struct RecordingBody {
+    pub odo: Odometry,
+    pub commands: Vec<Segment>,
+    pub stops: Vec<StopCause>,
+    pub handle: StopHandle,
+    pub collide_after: Option<usize>,
+    pub block_on: Option<usize>,
+    /// The clock a [`ClockCamera`] reads.
+    pub clock: Arc<Mutex<f64>>,
+}
+
+impl Body for RecordingBody {
+    fn command(&mut self, s: &Segment) -> Result<CommandOutcome> {
+        self.commands.push(*s);
+        if self.block_on == Some(self.commands.len()) {
+            // A hung driver: wait until the watchdog raises the stop.
+            for _ in 0..400 {
+                if self.handle.is_raised() {
+                    return Ok(CommandOutcome {
+                        preempted: true,
+                        ..CommandOutcome::default()
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        if self.collide_after.is_some_and(|n| self.commands.len() > n) {
+            return Ok(CommandOutcome {
+                collided: true,
+                ..CommandOutcome::default()
+            });
+        }
+        let (c, s_) = (self.odo.yaw.cos(), self.odo.yaw.sin());
+        self.odo.x += (s.vx * c - s.vy * s_) * s.duration;
+        self.odo.y += (s.vx * s_ + s.vy * c) * s.duration;
+        self.odo.yaw += s.wz * s.duration;
+        self.odo.t += s.duration;
+        *self.clock.lock().unwrap() = self.odo.t;
+        Ok(CommandOutcome {
+            executed_s: s.duration,
+            ..CommandOutcome::default()
+        })
+    }
+    fn stop(&mut self, cause: &StopCause) -> Result<()> {
+        self.stops.push(cause.clone());
+        Ok(())
+    }
+    fn odometry(&mut self) -> Result<Odometry> {
+        Ok(self.odo)
+    }
+    fn stop_handle(&self) -> StopHandle {
+        self.handle.clone()
+    }
+    fn now(&self) -> f64 {
+        self.odo.t
+    }
+}
+
+#[derive(Default)]
+pub struct RecordingSkills(pub Vec<String>);
+
+impl Skills for RecordingSkills {
+    fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome> {
+        self.0.push(format!("speak {verb} {utterance}"));
+        Ok(SkillOutcome::ok("spoken"))
+    }
+    fn interact(&mut self, preset: &str, _text: &str) -> Result<SkillOutcome> {
+        self.0.push(format!("preset {preset}"));
+        Ok(SkillOutcome::ok("done"))
+    }
+    fn manipulate(&mut self, command: &str) -> Result<SkillOutcome> {
+        self.0.push(format!("manipulate {command}"));
+        Ok(SkillOutcome::failed("nothing to grab"))
+    }
+}
+
+/// A camera whose frames are stamped with the body's clock.
+pub struct ClockCamera {
+    pub clock: Arc<Mutex<f64>>,
+    pub next_id: u64,
+    /// Frames are this much older than the clock.
+    pub lag_s: f64,
+}
+
+impl Camera for ClockCamera {
+    fn capture(&mut self) -> Result<Frame> {
+        self.next_id += 1;
+        let t = *self.clock.lock().unwrap() - self.lag_s;
+        Ok(Frame {
+            id: self.next_id,
+            t,
+            image: Arc::new(RgbImage::new(64, 48)),
+        })
+    }
+}
