@@ -20,6 +20,12 @@ enum Command {
     Parse(cmd::parse::Args),
     /// Print the unigram F1 of a predicted text against a reference.
     F1(cmd::f1::Args),
+    /// Print a sample's EgoActing prompt as text or as the OpenAI request body.
+    Prompt(cmd::prompt::Args),
+    /// Print the frame indices shown as history and recent for N frames.
+    SampleIndices(cmd::sample_indices::Args),
+    /// Ask an OpenAI-compatible server for the next actions of a sample.
+    Act(cmd::act::Args),
 }
 
 /// An error that the CLI reports with a specific exit code.
@@ -51,6 +57,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Parse(a) => a.run(),
         Command::F1(a) => a.run(),
+        Command::Prompt(a) => a.run(),
+        Command::SampleIndices(a) => a.run(),
+        Command::Act(a) => a.run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

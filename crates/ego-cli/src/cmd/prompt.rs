@@ -1,0 +1,72 @@
+//! `egoactor prompt`: render a sample's EgoActing prompt.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use ego_context::{ChatOptions, ImageOptions, Prompt, Sample};
+
+/// How `prompt` prints.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Format {
+    /// Plain text with `<image>` where each image goes (reads no image).
+    Text,
+    /// The OpenAI chat-completions request body as JSON (JPEG data: URLs).
+    Openai,
+}
+
+/// Prints the EgoActing prompt of a sample file: plain text with `<image>`
+/// placeholders, or the OpenAI chat-completions body that `act` would send.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The EgoActing sample JSON; image paths are relative to its folder.
+    #[arg(long, value_name = "FILE")]
+    sample: PathBuf,
+    /// Output form.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
+    /// Prompt template replacing the bundled EgoActing one (minijinja).
+    #[arg(long, value_name = "FILE")]
+    template: Option<PathBuf>,
+    /// `model` field of the OpenAI body.
+    #[arg(long, default_value = "egoactor")]
+    model: String,
+    /// Sampling temperature of the OpenAI body.
+    #[arg(long, default_value_t = 0.2)]
+    temperature: f64,
+    /// Token budget of the OpenAI body.
+    #[arg(long, default_value_t = 128)]
+    max_tokens: u32,
+    /// Reject images with more pixels than this, before decoding.
+    #[arg(long, default_value_t = ImageOptions::default().max_pixels)]
+    max_pixels: u64,
+}
+
+impl Args {
+    pub fn run(self) -> anyhow::Result<()> {
+        let sample = Sample::read(&self.sample)?;
+        let prompt = match &self.template {
+            Some(p) => Prompt::from_file(p)?,
+            None => Prompt::default(),
+        };
+        let mut out = std::io::stdout().lock();
+        match self.format {
+            Format::Text => writeln!(out, "{}", prompt.render_text(&sample)?)?,
+            Format::Openai => {
+                let images = ImageOptions {
+                    max_pixels: self.max_pixels,
+                    ..ImageOptions::default()
+                };
+                let chat = ChatOptions {
+                    model: self.model,
+                    temperature: self.temperature,
+                    max_tokens: self.max_tokens,
+                };
+                let body = prompt.render_openai(&sample, &images, &chat)?;
+                out.write_all(&body.to_json()?)?;
+                writeln!(out)?;
+            }
+        }
+        out.flush().context("writing stdout")
+    }
+}
