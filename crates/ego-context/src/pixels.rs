@@ -16,7 +16,7 @@ pub struct ImageOptions {
     pub history_height: u32,
     /// Height of recent frames, pixels (the paper's 480p).
     pub recent_height: u32,
-    /// JPEG quality, 1–100.
+    /// JPEG quality, 1–100 (chroma is always subsampled 4:2:0, as PIL does).
     pub jpeg_quality: u8,
     /// Images whose header announces more pixels than this are rejected
     /// before decoding (a 20000×20000 PNG would need 1.2 GB).
@@ -163,7 +163,11 @@ fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<EncodedImage> {
         return Err(err("JPEG is limited to 65535 pixels a side".into()));
     };
     let mut out = Vec::with_capacity(image.as_raw().len() / 8);
-    jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100))
+    let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100));
+    // 4:2:0 with box-averaged chroma at every quality, as libjpeg/PIL write by default.
+    encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_2_2);
+    encoder.set_chroma_subsampling_method(jpeg_encoder::ChromaSubsamplingMethod::Average);
+    encoder
         .encode(image.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
         .map_err(|e| err(e.to_string()))?;
     Ok(EncodedImage::new(out, width, height))
