@@ -1,1 +1,51 @@
 //! CPU simulator: scenes, renderer, G1-like body with collisions, the paper's task families and the oracle expert.
+//!
+//! - [`Scene`]: the documented, versioned scene JSON format.
+//! - [`World`]: a scene with the body in it; [`World::step`] holds a velocity
+//!   [`Segment`](ego_runtime::Segment) with collisions at 50 Hz,
+//!   [`World::act`] runs a natural language action and records an [`Event`],
+//!   [`World::render`] draws the head camera's view with a [`Renderer`].
+//! - [`generate_episode`] / [`episodes`]: seeded task suites ([`Suite`]) with
+//!   start and goal poses, instructions, reference NLAs and a [`SuccessRule`].
+//! - [`NavGrid`]: the occupancy grid; geodesic distance and A*.
+//! - [`Oracle`]: the privileged expert that emits the next actions from any state.
+
+mod body;
+mod build;
+mod collide;
+mod color;
+mod error;
+mod event;
+mod geom;
+mod grid;
+mod mesh;
+mod nla;
+mod oracle;
+mod render;
+mod rng;
+mod rollout;
+mod scene;
+mod suites;
+mod task;
+mod world;
+
+pub use self::body::{BodyConfig, NoiseMode};
+pub use self::collide::ObstacleSource;
+pub use self::color::{PALETTE, parse_color};
+pub use self::error::{Error, Result};
+pub use self::event::{Event, EventKind};
+pub use self::geom::{Pose, wrap_angle};
+pub use self::grid::{GRID_RESOLUTION, NavGrid, PathOptions};
+pub use self::mesh::{Mesh, Tri};
+pub use self::nla::{HANDSHAKE_RANGE, OPERATE_RANGE, REACH, TALK_RANGE};
+pub use self::oracle::{Oracle, OracleConfig};
+pub use self::render::{Camera, Renderer, render_pose};
+pub use self::rng::Rng;
+pub use self::rollout::{Executed, Rollout, execute, rollout_oracle};
+pub use self::scene::{
+    Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, Object, Opening, Panel, Person,
+    Posture, Region, SCENE_VERSION, Scene, Wall, object_size,
+};
+pub use self::suites::{episodes, generate_episode};
+pub use self::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, Verdict};
+pub use self::world::{Collision, StepOutcome, World, WorldOptions};

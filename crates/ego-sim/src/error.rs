@@ -1,0 +1,51 @@
+//! Errors of the simulator.
+
+use std::path::PathBuf;
+
+/// Anything that can go wrong in this crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A scene file that is not valid JSON or does not match the format.
+    #[error("invalid scene {origin}: {message}")]
+    Scene {
+        /// Where the scene came from (a file path, or `<inline>`).
+        origin: String,
+        /// What is wrong, naming the field.
+        message: String,
+    },
+    /// A file that could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// An unknown task suite name.
+    #[error("unknown suite `{0}` (expected hri-single, hri-multi, manip, traverse or vln)")]
+    UnknownSuite(String),
+    /// A start pose that is not on free floor.
+    #[error("start pose ({x:.2}, {y:.2}) is inside an obstacle or off the floor")]
+    BlockedStart {
+        /// x, m.
+        x: f64,
+        /// y, m.
+        y: f64,
+    },
+    /// A render size or camera setting that cannot be used.
+    #[error("invalid camera: {0}")]
+    Camera(String),
+    /// A generator that could not build a valid episode.
+    #[error("could not generate a {suite} episode for seed {seed}, index {index}")]
+    Generate {
+        /// The suite.
+        suite: String,
+        /// The seed.
+        seed: u64,
+        /// The episode index.
+        index: usize,
+    },
+}
+
+/// The crate's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
