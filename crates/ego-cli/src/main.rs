@@ -26,6 +26,15 @@ enum Command {
     SampleIndices(cmd::sample_indices::Args),
     /// Ask an OpenAI-compatible server for the next actions of a sample.
     Act(cmd::act::Args),
+    /// Run one simulated episode with a live line per step.
+    Run(cmd::run::Args),
+    /// Benchmark a policy on the simulator's suites (the paper's metrics).
+    Bench(cmd::bench::Args),
+    /// The CPU simulator: render frames, replay actions, list generated episodes.
+    #[command(subcommand)]
+    Sim(cmd::sim::Args),
+    /// Print the velocity segments the planner makes of action text.
+    Plan(cmd::plan::Args),
 }
 
 /// An error that the CLI reports with a specific exit code.
@@ -60,6 +69,10 @@ fn main() -> ExitCode {
         Command::Prompt(a) => a.run(),
         Command::SampleIndices(a) => a.run(),
         Command::Act(a) => a.run(),
+        Command::Run(a) => a.run(),
+        Command::Bench(a) => a.run(),
+        Command::Sim(a) => a.run(),
+        Command::Plan(a) => a.run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

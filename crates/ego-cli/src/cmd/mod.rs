@@ -1,7 +1,15 @@
 //! One module per subcommand, each with `Args::run`.
 
 pub mod act;
+pub mod bench;
+pub mod episode_args;
 pub mod f1;
 pub mod parse;
+pub mod plan;
 pub mod prompt;
+pub mod run;
 pub mod sample_indices;
+pub mod sim;
+pub mod sim_episodes;
+pub mod sim_render;
+pub mod sim_replay;

@@ -1,0 +1,94 @@
+//! Options shared by `egoactor run` and `egoactor bench`: the policy and the
+//! agent/executor settings.
+
+use std::time::Duration;
+
+use anyhow::Context;
+use ego_eval::PolicySpec;
+use ego_policy::HttpConfig;
+use ego_runtime::{AgentConfig, MotionMode};
+use ego_sim::NoiseMode;
+
+/// Which policy decides.
+#[derive(clap::Args, Debug)]
+pub struct PolicyArgs {
+    /// oracle, stop, random, forward (always "Move forward 5.00 meters"),
+    /// replay:FILE (one decision per line), or http (an OpenAI-compatible
+    /// server: --endpoint and --model).
+    #[arg(long)]
+    pub policy: String,
+    /// Base URL of the server for `--policy http`, e.g. `http://127.0.0.1:8000/v1`.
+    #[arg(long, value_name = "URL")]
+    pub endpoint: Option<String>,
+    /// Model name for `--policy http`.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Environment variable holding the API key for `--policy http`.
+    #[arg(long, value_name = "VAR")]
+    pub api_key_env: Option<String>,
+    /// Sampling temperature for `--policy http`.
+    #[arg(long, default_value_t = 0.2)]
+    pub temperature: f64,
+    /// Time budget of one decision, seconds (the body stops when it passes).
+    #[arg(long, default_value_t = 30.0)]
+    pub decide_timeout: f64,
+}
+
+impl PolicyArgs {
+    pub fn spec(&self) -> anyhow::Result<PolicySpec> {
+        if self.policy == "http" {
+            let endpoint = self
+                .endpoint
+                .clone()
+                .context("--policy http needs --endpoint URL")?;
+            let model = self
+                .model
+                .clone()
+                .context("--policy http needs --model NAME")?;
+            let mut c = HttpConfig::new(endpoint, model);
+            c.api_key_env.clone_from(&self.api_key_env);
+            c.temperature = self.temperature;
+            c.timeout = Duration::from_secs_f64(self.decide_timeout.max(0.1));
+            return Ok(PolicySpec::Http(c));
+        }
+        Ok(PolicySpec::parse_simple(&self.policy)?)
+    }
+}
+
+/// How the agent runs episodes.
+#[derive(clap::Args, Debug)]
+pub struct AgentArgs {
+    /// Decisions before an episode is cut off.
+    #[arg(long, default_value_t = 40)]
+    pub max_steps: u32,
+    /// merged (a turn then a move become one arc, as the paper's deployment) or sequential.
+    #[arg(long, default_value = "merged")]
+    pub motion: String,
+    /// Factor on forward distances (the paper's G1 uses 1.2).
+    #[arg(long, default_value_t = 1.0)]
+    pub forward_factor: f64,
+    /// Actuation noise of the simulated body: off or paper (about 5 cm and 5 degrees).
+    #[arg(long, default_value = "off")]
+    pub noise: String,
+}
+
+impl AgentArgs {
+    pub fn config(&self, decide_timeout_s: f64) -> anyhow::Result<AgentConfig> {
+        let mut c = AgentConfig {
+            max_steps: self.max_steps,
+            decide_timeout_s,
+            ..AgentConfig::default()
+        };
+        c.executor.planner.mode = self.motion.parse::<MotionMode>()?;
+        c.executor.planner.forward_factor = self.forward_factor;
+        Ok(c)
+    }
+
+    pub fn noise(&self) -> anyhow::Result<NoiseMode> {
+        match self.noise.as_str() {
+            "off" => Ok(NoiseMode::Off),
+            "paper" => Ok(NoiseMode::Paper),
+            other => anyhow::bail!("unknown --noise `{other}` (expected off or paper)"),
+        }
+    }
+}

@@ -1,0 +1,96 @@
+//! `egoactor sim replay`: execute action text in a scene and print the end state.
+
+use std::io::Write;
+
+use anyhow::Context;
+use ego_runtime::{MotionMode, Planner, PlannerConfig};
+use ego_sim::{NoiseMode, World, WorldOptions, execute};
+
+use crate::ExitError;
+
+/// Plans and executes the actions from a start pose (stopping at `Stop and no
+/// action`) and prints `{"x","y","yaw_deg","pitch_deg","height","collisions","events":[...]}`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene JSON file, or `gen:SUITE:SEED[:INDEX]` (the episode's held object applies).
+    #[arg(long, value_name = "FILE|gen:SUITE:SEED")]
+    scene: String,
+    /// `X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]]`; default: the generated episode's start.
+    #[arg(long, value_name = "X,Y,YAW_DEG")]
+    start: Option<String>,
+    /// Action text, e.g. "Turn left 20.0 degrees; Move forward 0.60 meters".
+    #[arg(long)]
+    actions: String,
+    /// How consecutive turn and forward actions become segments.
+    #[arg(long, default_value = "merged", value_name = "merged|sequential")]
+    motion: String,
+    /// Factor applied to forward distances.
+    #[arg(long, default_value_t = 1.0)]
+    forward_factor: f64,
+    /// Actuation noise.
+    #[arg(long, default_value = "off", value_name = "off|paper")]
+    noise: String,
+    /// Seed of the noise model.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Slide along obstacles instead of stopping at contact.
+    #[arg(long)]
+    sliding: bool,
+    /// Print JSON (the default output is one readable line).
+    #[arg(long)]
+    json: bool,
+}
+
+impl Args {
+    pub fn run(self) -> anyhow::Result<()> {
+        let (scene, episode) = super::sim::load_scene(&self.scene)?;
+        let start = match (&self.start, &episode) {
+            (Some(p), _) => super::sim::parse_pose(p)?,
+            (None, Some(e)) => e.start,
+            (None, None) => anyhow::bail!("--start is required for a scene file"),
+        };
+        let mode: MotionMode = self.motion.parse()?;
+        let noise: NoiseMode = self.noise.parse()?;
+        let planner = Planner::new(PlannerConfig { mode, forward_factor: self.forward_factor, ..PlannerConfig::default() })?;
+        let mut options = WorldOptions { noise, seed: self.seed, ..WorldOptions::default() };
+        options.body.sliding = self.sliding;
+        let actions = ego_action::parse(&self.actions).map_err(|e| ExitError { code: 2, message: e.to_string() })?;
+        let mut world = match &episode {
+            Some(e) => e.world_from(start, options)?,
+            None => World::new(scene, start, options)?,
+        };
+        let done = execute(&mut world, &planner, &actions);
+        let p = world.pose();
+        let out = serde_json::json!({
+            "x": p.x,
+            "y": p.y,
+            "yaw_deg": p.yaw.to_degrees(),
+            "pitch_deg": p.pitch.to_degrees(),
+            "height": p.height,
+            "collisions": world.collision_count(),
+            "stopped": done.stopped,
+            "time": world.time(),
+            "events": world.events(),
+        });
+        let mut stdout = std::io::stdout().lock();
+        if self.json {
+            writeln!(stdout, "{}", serde_json::to_string(&out).context("encoding JSON")?)?;
+        } else {
+            writeln!(
+                stdout,
+                "x {:.3}  y {:.3}  yaw {:.1} deg  pitch {:.1} deg  height {:.2}  collisions {}  events {}",
+                p.x,
+                p.y,
+                p.yaw.to_degrees(),
+                p.pitch.to_degrees(),
+                p.height,
+                world.collision_count(),
+                world.events().len()
+            )?;
+            for e in world.events() {
+                writeln!(stdout, "  {} -> {} ({})", e.action, e.target.as_deref().unwrap_or("-"), e.detail)?;
+            }
+        }
+        Ok(())
+    }
+}

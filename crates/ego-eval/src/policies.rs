@@ -1,0 +1,187 @@
+//! The policies the benchmark runs: `oracle`, `stop`, `random`, `forward`,
+//! `replay:FILE` and `http` (any OpenAI-compatible server).
+
+use std::fmt::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use ego_context::Sample;
+use ego_policy::{Decision, HttpConfig, HttpPolicy, Policy, ScriptedPolicy};
+use ego_sim::{Episode, Oracle, OracleConfig, Rng};
+
+use crate::error::{Error, Result};
+use crate::sim_io::{SharedWorld, lock};
+
+/// Which policy to run, as named on the command line.
+#[derive(Debug, Clone)]
+pub enum PolicySpec {
+    /// The privileged expert.
+    Oracle,
+    /// Stops at once.
+    Stop,
+    /// Random SLAs, never stopping (the step limit ends it).
+    Random,
+    /// Always `Move forward 5.00 meters`: it must collide in traversal.
+    Forward,
+    /// Decisions read from a file, one per line, in order.
+    Replay(PathBuf),
+    /// An OpenAI-compatible server.
+    Http(HttpConfig),
+}
+
+impl PolicySpec {
+    /// The name used in reports.
+    pub fn name(&self) -> String {
+        match self {
+            PolicySpec::Oracle => "oracle".into(),
+            PolicySpec::Stop => "stop".into(),
+            PolicySpec::Random => "random".into(),
+            PolicySpec::Forward => "forward".into(),
+            PolicySpec::Replay(p) => format!("replay:{}", p.display()),
+            PolicySpec::Http(c) => format!("http:{}", c.model),
+        }
+    }
+
+    /// Whether two runs can differ (and are worth repeating).
+    pub fn is_stochastic(&self) -> bool {
+        matches!(self, PolicySpec::Random | PolicySpec::Http(_))
+    }
+
+    /// Parses `oracle`, `stop`, `random`, `forward` or `replay:FILE`; `http`
+    /// needs its configuration and is built by [`PolicySpec::Http`].
+    pub fn parse_simple(name: &str) -> Result<PolicySpec> {
+        Ok(match name {
+            "oracle" => PolicySpec::Oracle,
+            "stop" => PolicySpec::Stop,
+            "random" => PolicySpec::Random,
+            "forward" => PolicySpec::Forward,
+            other => match other.strip_prefix("replay:") {
+                Some(path) if !path.is_empty() => PolicySpec::Replay(PathBuf::from(path)),
+                _ => return Err(Error::UnknownPolicy(other.to_string())),
+            },
+        })
+    }
+
+    /// The policy for one episode run. `seed` varies by run for stochastic
+    /// policies.
+    pub fn build(
+        &self,
+        episode: &Episode,
+        world: &SharedWorld,
+        seed: u64,
+    ) -> Result<Box<dyn Policy + Send>> {
+        Ok(match self {
+            PolicySpec::Oracle => Box::new(OraclePolicy {
+                oracle: Oracle::new(episode, OracleConfig::default())?,
+                world: world.clone(),
+            }),
+            PolicySpec::Stop => Box::new(Constant {
+                name: "stop",
+                text: "Stop and no action",
+            }),
+            PolicySpec::Forward => Box::new(Constant {
+                name: "forward",
+                text: "Move forward 5.00 meters",
+            }),
+            PolicySpec::Random => Box::new(RandomPolicy {
+                rng: Rng::derive(seed, &episode.id, 0),
+            }),
+            PolicySpec::Replay(path) => {
+                let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+                    path: path.clone(),
+                    source,
+                })?;
+                let lines = text
+                    .lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .map(str::to_string);
+                Box::new(ScriptedPolicy::new(
+                    format!("replay:{}", path.display()),
+                    lines.collect::<Vec<_>>(),
+                ))
+            }
+            PolicySpec::Http(config) => Box::new(HttpPolicy::new(config.clone())?),
+        })
+    }
+}
+
+/// The oracle as a policy: it ignores the images and reads the world.
+struct OraclePolicy {
+    oracle: Oracle,
+    world: SharedWorld,
+}
+
+impl Policy for OraclePolicy {
+    fn model(&self) -> &'static str {
+        "oracle"
+    }
+
+    fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
+        let t = Instant::now();
+        let text = self.oracle.next_text(&lock(&self.world));
+        Ok(Decision::from_text(
+            "oracle",
+            text,
+            Duration::ZERO,
+            t.elapsed(),
+            1,
+        ))
+    }
+}
+
+/// A policy that always says the same thing.
+struct Constant {
+    name: &'static str,
+    text: &'static str,
+}
+
+impl Policy for Constant {
+    fn model(&self) -> &str {
+        self.name
+    }
+
+    fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
+        Ok(Decision::from_text(
+            self.name,
+            self.text,
+            Duration::ZERO,
+            Duration::ZERO,
+            1,
+        ))
+    }
+}
+
+/// Random SLAs in the paper's style: a turn and a forward move, sometimes a
+/// sidewalk or a glance; it never stops.
+struct RandomPolicy {
+    rng: Rng,
+}
+
+impl Policy for RandomPolicy {
+    fn model(&self) -> &'static str {
+        "random"
+    }
+
+    fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
+        let r = &mut self.rng;
+        let turn = r.range(-60.0, 60.0);
+        let dir = if turn >= 0.0 { "left" } else { "right" };
+        let mut text = format!(
+            "Turn {dir} {:.1} degrees; Move forward {:.2} meters",
+            turn.abs(),
+            r.range(0.1, 1.0)
+        );
+        if r.coin() {
+            let side = if r.coin() { "Left" } else { "Right" };
+            let _ = write!(text, "; {side} sidewalk {:.2} meters", r.range(0.1, 0.4));
+        }
+        Ok(Decision::from_text(
+            "random",
+            text,
+            Duration::ZERO,
+            Duration::ZERO,
+            1,
+        ))
+    }
+}

@@ -1,0 +1,265 @@
+//! The benchmark runner: suites × episodes × runs, episodes in parallel,
+//! fixed seeds, each run independent.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use ego_runtime::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord};
+use ego_sim::{
+    Collision, Episode, Event, NavGrid, NoiseMode, Suite, World, WorldOptions, render_pose,
+};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::metrics::EpisodeOutcome;
+use crate::policies::PolicySpec;
+use crate::sim_io::{SimBody, SimCamera, SimSkills, lock};
+use crate::ssim::ssim_rgb;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct BenchConfig {
+    /// The suites.
+    pub suites: Vec<Suite>,
+    /// Episodes per suite.
+    pub episodes: usize,
+    /// Runs of every episode set.
+    pub runs: usize,
+    /// The generator seed (episodes are `<suite>-<seed>-<index>`).
+    pub seed: u64,
+    /// The policy.
+    pub policy: PolicySpec,
+    /// The agent and executor settings.
+    pub agent: AgentConfig,
+    /// Actuation noise of the simulated body.
+    pub noise: NoiseMode,
+    /// Keep every camera frame of every episode.
+    pub save_frames: bool,
+}
+
+/// Parses `all` or a comma-separated list of suite names.
+pub fn parse_suites(s: &str) -> Result<Vec<Suite>> {
+    if s == "all" {
+        return Ok(Suite::ALL.to_vec());
+    }
+    s.split(',')
+        .map(|name| {
+            name.trim()
+                .parse::<Suite>()
+                .map_err(|_| Error::UnknownSuite(name.trim().to_string()))
+        })
+        .collect()
+}
+
+/// One episode run with everything the reports need.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    /// `<episode id>-run<k>`.
+    pub id: String,
+    /// The suite.
+    pub suite: Suite,
+    /// The run, from 1.
+    pub run: usize,
+    /// The metrics' view of it.
+    pub outcome: EpisodeOutcome,
+    /// The agent's record.
+    pub record: EpisodeRecord,
+    /// Why the suite's rule failed, if it did.
+    pub failures: Vec<String>,
+    /// The world's collisions.
+    pub collisions: Vec<Collision>,
+    /// The world's NLA events.
+    pub events: Vec<Event>,
+    /// Positions at the start and after every step, metres.
+    pub path: Vec<[f64; 2]>,
+    /// The episode.
+    #[serde(skip)]
+    pub episode: Option<Arc<Episode>>,
+    /// The frames, when kept.
+    #[serde(skip)]
+    pub frames: Vec<ego_runtime::Frame>,
+}
+
+/// The episode's category for per-category success: the task, split by the
+/// condition the paper's tables split it by.
+fn category(e: &Episode) -> String {
+    let task = e.meta.get("task").cloned().unwrap_or_else(|| "task".into());
+    let split = ["attribute", "start_side", "object", "position"]
+        .iter()
+        .find_map(|k| e.meta.get(*k).map(|v| format!("{task}/{v}")));
+    split.unwrap_or(task)
+}
+
+/// Runs one episode once.
+pub fn run_episode(
+    episode: &Arc<Episode>,
+    run: usize,
+    config: &BenchConfig,
+) -> Result<EpisodeResult> {
+    run_episode_with(episode, run, config, &mut |_| {})
+}
+
+/// Runs one episode once; `on_step` sees each step as it is recorded.
+pub fn run_episode_with(
+    episode: &Arc<Episode>,
+    run: usize,
+    config: &BenchConfig,
+    on_step: &mut dyn FnMut(&StepRecord),
+) -> Result<EpisodeResult> {
+    let options = WorldOptions {
+        noise: config.noise,
+        seed: episode
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(episode.index as u64 * 7919 + run as u64),
+        ..WorldOptions::default()
+    };
+    let world: Arc<Mutex<World>> = Arc::new(Mutex::new(episode.world(options)?));
+    let policy = config
+        .policy
+        .build(episode, &world, config.seed.wrapping_add(run as u64))?;
+    let mut agent = Agent::new(config.agent, policy)?;
+    let mut body = SimBody::new(world.clone());
+    let mut camera = SimCamera::new(world.clone());
+    camera.keep = config.save_frames;
+    let mut skills = SimSkills::new(world.clone());
+    let start = episode.start;
+    let record = agent.run(
+        &episode.instruction,
+        &mut AgentIo {
+            body: &mut body,
+            camera: &mut camera,
+            skills: &mut skills,
+        },
+        on_step,
+    );
+    let mut w = lock(&world);
+    let pose = w.pose();
+    let goal = episode.goal;
+    let grid = NavGrid::new(&w.scene().clone(), &options.body);
+    let distance_geodesic = grid.geodesic_distance((pose.x, pose.y), (goal.x, goal.y));
+    let verdict = episode.rule.check(&w, record.ended_by_policy);
+    let mut renderer = ego_sim::Renderer::new();
+    let last = w.render(&mut renderer);
+    let reference = render_pose(w.scene(), &goal, &options.camera, &options.body);
+    let view_similarity = ssim_rgb(&last, &reference);
+    let mut path = vec![[start.x, start.y]];
+    path.extend(
+        record
+            .steps
+            .iter()
+            .map(|s: &StepRecord| [s.pose_after.x, s.pose_after.y]),
+    );
+    let outcome = EpisodeOutcome {
+        id: format!("{}-run{run}", episode.id),
+        category: category(episode),
+        ended_by_policy: record.ended_by_policy,
+        distance_geodesic,
+        distance_euclidean: pose.distance_to(goal.x, goal.y),
+        task_success: verdict.success,
+        nla_predicted: record.final_nla(),
+        // A task without an NLA ends with the stop (the paper appends it).
+        nla_reference: if episode.reference_nla.trim().is_empty() {
+            ego_action::STOP_TEXT.to_string()
+        } else {
+            episode.reference_nla.clone()
+        },
+        view_similarity,
+        collisions: w.collision_count() as u32,
+        steps: record.steps.len() as u32,
+        path_length: w.path_length(),
+        decide_ms: record.steps.iter().map(|s| s.timings.decide_ms).collect(),
+    };
+    Ok(EpisodeResult {
+        id: outcome.id.clone(),
+        suite: episode.suite,
+        run,
+        outcome,
+        record,
+        failures: verdict.failures,
+        collisions: w.collisions().to_vec(),
+        events: w.events().to_vec(),
+        path,
+        episode: Some(episode.clone()),
+        frames: std::mem::take(&mut camera.frames),
+    })
+}
+
+/// Every episode of the configuration, generated once.
+pub fn generate(config: &BenchConfig) -> Result<Vec<Arc<Episode>>> {
+    let mut out = Vec::new();
+    for &suite in &config.suites {
+        for e in ego_sim::episodes(suite, config.seed, config.episodes)? {
+            out.push(Arc::new(e));
+        }
+    }
+    Ok(out)
+}
+
+/// Runs every episode `runs` times in parallel; `each` sees each result as it
+/// finishes (progress, per-episode files). Results come back in a fixed order
+/// (suite, run, index) whatever the scheduling.
+pub fn run_all(
+    config: &BenchConfig,
+    episodes: &[Arc<Episode>],
+    each: &(dyn Fn(&EpisodeResult) -> Result<()> + Sync),
+) -> Result<Vec<EpisodeResult>> {
+    let jobs: Vec<(usize, &Arc<Episode>)> = (1..=config.runs)
+        .flat_map(|run| episodes.iter().map(move |e| (run, e)))
+        .collect();
+    jobs.par_iter()
+        .map(|(run, e)| {
+            let r = run_episode(e, *run, config)?;
+            each(&r)?;
+            Ok(r)
+        })
+        .collect()
+}
+
+/// Writes `steps.jsonl` of one result under `dir/episodes/<id>/`.
+pub fn write_steps(dir: &Path, r: &EpisodeResult) -> Result<()> {
+    let ep_dir = dir.join("episodes").join(&r.id);
+    std::fs::create_dir_all(&ep_dir).map_err(|source| Error::Io {
+        path: ep_dir.clone(),
+        source,
+    })?;
+    let mut text = String::new();
+    for s in &r.record.steps {
+        let line = serde_json::to_string(s).map_err(|source| Error::Json {
+            path: ep_dir.join("steps.jsonl"),
+            source,
+        })?;
+        text.push_str(&line);
+        text.push('\n');
+    }
+    crate::files::write_atomic(&ep_dir.join("steps.jsonl"), text.as_bytes())?;
+    let summary = serde_json::to_vec_pretty(&serde_json::json!({
+        "id": r.id,
+        "instruction": r.record.instruction,
+        "end": r.record.end,
+        "ended_by_policy": r.record.ended_by_policy,
+        "outcome": r.outcome,
+        "failures": r.failures,
+        "events": r.events,
+        "collisions": r.collisions,
+    }))
+    .map_err(|source| Error::Json {
+        path: ep_dir.join("episode.json"),
+        source,
+    })?;
+    crate::files::write_atomic(&ep_dir.join("episode.json"), &summary)?;
+    if let Some(e) = &r.episode {
+        let map = crate::map::draw_map(e, &r.path, &r.collisions);
+        let p = ep_dir.join("map.png");
+        map.save(&p)
+            .map_err(|source| Error::Image { path: p, source })?;
+    }
+    for f in &r.frames {
+        let p = ep_dir.join(format!("frame_{:04}.png", f.id));
+        f.image
+            .save(&p)
+            .map_err(|source| Error::Image { path: p, source })?;
+    }
+    Ok(())
+}
