@@ -35,6 +35,14 @@ pub enum Error {
     /// A render size or camera setting that cannot be used.
     #[error("invalid camera: {0}")]
     Camera(String),
+    /// An image that could not be written.
+    #[error("cannot write image: {message}: {path}")]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// What the encoder said.
+        message: String,
+    },
     /// A generator that could not build a valid episode.
     #[error("could not generate a {suite} episode for seed {seed}, index {index}")]
     Generate {

@@ -39,7 +39,7 @@ pub use self::grid::{GRID_RESOLUTION, NavGrid, PathOptions};
 pub use self::mesh::{Mesh, Tri};
 pub use self::nla::{HANDSHAKE_RANGE, OPERATE_RANGE, REACH, TALK_RANGE};
 pub use self::oracle::{Oracle, OracleConfig};
-pub use self::render::{Camera, Renderer, render_pose};
+pub use self::render::{Camera, Renderer, render_pose, save_png};
 pub use self::rng::Rng;
 pub use self::rollout::{Executed, Rollout, execute, rollout_oracle};
 pub use self::scene::{

@@ -271,3 +271,12 @@ pub fn render_pose(
 ) -> RgbImage {
     Renderer::new().render(&Mesh::build(scene), pose, camera, body)
 }
+
+/// Writes a frame as PNG.
+pub fn save_png(img: &RgbImage, path: &std::path::Path) -> Result<()> {
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| Error::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+}
