@@ -113,8 +113,8 @@ fn the_report_round_trips_through_json() {
         assert_eq!(s.runs.len(), 2);
         assert_eq!(s.mean.success_at.len(), 8);
         assert!(s.mean.success_at.contains_key("0.5") && s.mean.success_at.contains_key("3.0"));
-        assert_eq!(
-            s.mean.task_success, 0.0,
+        assert!(
+            s.mean.task_success.abs() < 1e-12,
             "random never stops, so never succeeds"
         );
     }
