@@ -16,7 +16,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use ego_context::{ChatOptions, EpisodeMemory, ImageOptions, Prompt};
+use ego_context::{ChatOptions, EpisodeMemory, ImageOptions, Prompt, scale_and_encode};
 use image::{Rgb, RgbImage};
 
 const FRAMES: u32 = 100;
@@ -100,6 +100,32 @@ fn bench(c: &mut Criterion) {
             |m| black_box(step(&m, &prompt, &images, &chat)),
             BatchSize::SmallInput,
         );
+    });
+    g.finish();
+
+    // Where a step's time goes.
+    let mut g = c.benchmark_group("parts");
+    g.sample_size(20);
+    let f = &*frames[0];
+    g.bench_function("jpeg_640x480", |b| {
+        b.iter(|| scale_and_encode(black_box(f), 480, 90).unwrap());
+    });
+    g.bench_function("resize_encode_320x240", |b| {
+        b.iter(|| scale_and_encode(black_box(f), 240, 90).unwrap());
+    });
+    // For the choice of encoder: the `image` crate's own JPEG encoder on the same frame.
+    g.bench_function("image_crate_jpeg_640x480", |b| {
+        b.iter(|| {
+            let mut out = Vec::new();
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90)
+                .encode_image(black_box(f))
+                .unwrap();
+            out
+        });
+    });
+    let warm = memory_with(&frames, true);
+    g.bench_function("render_cached_body", |b| {
+        b.iter(|| step(&warm, &prompt, &images, &chat));
     });
     g.finish();
 }

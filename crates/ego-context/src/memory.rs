@@ -5,6 +5,7 @@ use std::sync::{Arc, OnceLock};
 
 use ego_action::Action;
 use image::RgbImage;
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::pixels::{EncodedImage, ImageOptions, scale_and_encode};
@@ -166,6 +167,7 @@ impl EpisodeMemory {
             return Err(Error::NoFrames);
         }
         let sel = self.selection();
+        self.encode_missing(&sel)?;
         let history = (sel.history.iter())
             .map(|&i| {
                 let f = &self.frames[i];
@@ -194,6 +196,31 @@ impl EpisodeMemory {
             })
             .collect::<Result<_>>()?;
         Sample::new(self.instruction.clone(), history, recent)
+    }
+
+    /// Encodes the selected frames that are not cached yet, in parallel
+    /// (a cold start encodes 13 frames; a steady step one or two).
+    fn encode_missing(&self, sel: &Selection) -> Result<()> {
+        let f = &self.frames;
+        let o = &self.options;
+        let history = sel
+            .history
+            .iter()
+            .map(|&i| (&f[i].history, &f[i].pixels, o.history_height));
+        let recent = sel
+            .recent
+            .iter()
+            .map(|&i| (&f[i].recent, &f[i].pixels, o.recent_height));
+        let missing: Vec<_> = history
+            .chain(recent)
+            .filter(|(slot, _, _)| slot.get().is_none())
+            .collect();
+        if missing.len() < 2 {
+            return Ok(());
+        }
+        missing
+            .into_par_iter()
+            .try_for_each(|(slot, pixels, height)| self.encoded(slot, pixels, height).map(drop))
     }
 
     fn encoded(

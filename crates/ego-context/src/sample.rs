@@ -4,6 +4,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use rayon::prelude::*;
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 
@@ -280,7 +281,8 @@ impl Sample {
     /// [`ImageOptions::history_height`], recent at [`ImageOptions::recent_height`].
     pub fn prepare_images(&self, options: &ImageOptions) -> Result<PreparedImages> {
         let base = self.base_dir();
-        let history = (self.history.iter().enumerate())
+        // Files are read, decoded, resized and encoded in parallel, one image a task.
+        let history = (self.history.par_iter().enumerate())
             .map(|(i, h)| {
                 h.image.prepare(
                     options.history_height,
@@ -290,7 +292,7 @@ impl Sample {
                 )
             })
             .collect::<Result<_>>()?;
-        let recent = (self.recent.iter().enumerate())
+        let recent = (self.recent.par_iter().enumerate())
             .map(|(i, r)| {
                 r.image.prepare(
                     options.recent_height,
