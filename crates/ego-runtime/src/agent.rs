@@ -271,8 +271,18 @@ impl Agent {
                 }
             }
         }
-        if end == StopCause::StepLimit {
-            let _ = io.body.stop(&StopCause::StepLimit);
+        if end == StopCause::StepLimit
+            && let Err(e) = io.body.stop(&StopCause::StepLimit)
+        {
+            end = StopCause::Fault(format!("step limit; and the stop failed: {e}"));
+        }
+        match &end {
+            StopCause::PolicyStop | StopCause::TerminalAction | StopCause::StepLimit => {
+                tracing::info!(cause = %end, steps = steps.len(), "episode ended, body stopped");
+            }
+            cause => {
+                tracing::warn!(%cause, steps = steps.len(), "episode ended early, body stopped")
+            }
         }
         EpisodeRecord {
             instruction: instruction.to_string(),

@@ -126,6 +126,7 @@ impl Executor {
             .cause()
             .or_else(|| report.ending.clone())
             .unwrap_or(StopCause::PlanDone);
+        tracing::debug!(%cause, commands = report.commands, "plan ended, body stopped");
         let stopped = drive.body.stop(&cause);
         if stop.is_raised() && report.preempted.is_none() {
             report.preempted = Some(cause);
@@ -170,7 +171,12 @@ impl Executor {
                     if !self.settle(drive, stop, report)? {
                         return Ok(());
                     }
-                    let outcome = run_skill(action, drive.skills)?;
+                    // The body is at rest; a skill (a manipulation policy) may take far
+                    // longer than the watchdog period and guards its own motion.
+                    drive.watchdog.disarm();
+                    let outcome = run_skill(action, drive.skills);
+                    drive.watchdog.arm();
+                    let outcome = outcome?;
                     report.skills.push(SkillRecord {
                         action: action.to_string(),
                         route: action.route(),
@@ -393,6 +399,26 @@ mod tests {
         assert_eq!(body.commands.len(), 4);
         assert!(skills.0.is_empty());
         assert_eq!(body.stops, [StopCause::PlanDone]);
+    }
+
+    #[test]
+    fn a_stop_request_preempts_a_running_segment() {
+        let mut body = RecordingBody {
+            block_on: Some(3),
+            ..RecordingBody::default()
+        };
+        let handle = body.stop_handle();
+        let operator = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(50));
+            handle.raise(StopCause::Requested("operator".into()));
+        });
+        let mut skills = RecordingSkills::default();
+        let r = run("Move forward 2 m; Pick up the cup", &mut body, &mut skills);
+        operator.join().unwrap();
+        assert_eq!(r.preempted, Some(StopCause::Requested("operator".into())));
+        assert_eq!(body.stops, [StopCause::Requested("operator".into())]);
+        assert_eq!(body.commands.len(), 3);
+        assert!(skills.0.is_empty());
     }
 
     #[test]
