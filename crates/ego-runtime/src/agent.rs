@@ -281,7 +281,7 @@ impl Agent {
                 tracing::info!(cause = %end, steps = steps.len(), "episode ended, body stopped");
             }
             cause => {
-                tracing::warn!(%cause, steps = steps.len(), "episode ended early, body stopped")
+                tracing::warn!(%cause, steps = steps.len(), "episode ended early, body stopped");
             }
         }
         EpisodeRecord {
