@@ -35,6 +35,9 @@ enum Command {
     Sim(cmd::sim::Args),
     /// Print the velocity segments the planner makes of action text.
     Plan(cmd::plan::Args),
+    /// Build EgoActing training datasets and export them for trainers.
+    #[command(subcommand)]
+    Data(cmd::data::Args),
 }
 
 /// An error that the CLI reports with a specific exit code.
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => a.run(),
         Command::Sim(a) => a.run(),
         Command::Plan(a) => a.run(),
+        Command::Data(a) => a.run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

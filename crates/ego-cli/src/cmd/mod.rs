@@ -2,6 +2,12 @@
 
 pub mod act;
 pub mod bench;
+pub mod data;
+pub mod data_egotaskqa;
+pub mod data_export;
+pub mod data_poses;
+pub mod data_sim;
+pub mod data_vlnce;
 pub mod episode_args;
 pub mod f1;
 pub mod parse;

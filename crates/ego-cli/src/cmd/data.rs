@@ -1,0 +1,94 @@
+//! `egoactor data`: build EgoActing datasets and export them for trainers.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use ego_data::{Manifest, Progress};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Build training datasets (sim, dagger, poses, egotaskqa, vlnce) and export them.
+#[derive(clap::Subcommand)]
+pub enum Args {
+    /// Simulator demonstrations: the oracle drives; one sample per decision step.
+    Sim(super::data_sim::SimArgs),
+    /// `DAgger`: any policy drives; every visited state is labelled by the oracle.
+    Dagger(super::data_sim::DaggerArgs),
+    /// A camera-pose trajectory (TUM or KITTI) read off into movement actions.
+    Poses(super::data_poses::Args),
+    /// EgoTaskQA action intervals, as the paper's appendix.
+    Egotaskqa(super::data_egotaskqa::Args),
+    /// VLN-CE R2R episodes and ground-truth actions.
+    Vlnce(super::data_vlnce::Args),
+    /// Export a dataset folder for LLaMA-Factory, ms-swift or Qwen-VL finetuning.
+    Export(super::data_export::Args),
+}
+
+impl Args {
+    pub fn run(self) -> anyhow::Result<()> {
+        match self {
+            Args::Sim(a) => a.run(),
+            Args::Dagger(a) => a.run(),
+            Args::Poses(a) => a.run(),
+            Args::Egotaskqa(a) => a.run(),
+            Args::Vlnce(a) => a.run(),
+            Args::Export(a) => a.run(),
+        }
+    }
+}
+
+/// A progress bar of samples per second over units (drawn only on a terminal).
+pub struct Bar {
+    inner: ProgressBar,
+    units: AtomicU64,
+    done: AtomicU64,
+}
+
+impl Bar {
+    pub fn new() -> Bar {
+        let bar = ProgressBar::no_length();
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {pos} samples  {per_sec}  {elapsed_precise}  {msg}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        Bar {
+            inner: bar,
+            units: AtomicU64::new(0),
+            done: AtomicU64::new(0),
+        }
+    }
+
+    pub fn finish(&self) {
+        self.inner.finish_and_clear();
+    }
+}
+
+impl Progress for Bar {
+    fn start(&self, units: usize) {
+        self.units.store(units as u64, Ordering::Relaxed);
+        self.inner.set_message(format!("0/{units} units"));
+    }
+
+    fn unit_done(&self, samples: usize) {
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        let total = self.units.load(Ordering::Relaxed);
+        self.inner.inc(samples as u64);
+        self.inner.set_message(format!("{done}/{total} units"));
+    }
+}
+
+/// Prints what a build wrote.
+pub fn report(dir: &std::path::Path, m: &Manifest) {
+    let counts: Vec<String> = m.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "{} samples in {} shards ({}) in {}",
+        m.samples,
+        m.shards.len(),
+        counts.join(", "),
+        dir.display()
+    );
+    if !m.skipped.is_empty() {
+        let skipped: Vec<String> = m.skipped.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        println!("skipped: {}", skipped.join(", "));
+    }
+}

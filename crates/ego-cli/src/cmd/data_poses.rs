@@ -1,0 +1,51 @@
+//! `egoactor data poses`: a camera trajectory to movement-action samples.
+
+use std::path::PathBuf;
+
+use ego_data::{PosesConfig, build_poses};
+
+use super::data::{Bar, report};
+
+/// Reads a TUM (or KITTI) trajectory off into actions every `--interval`
+/// seconds (5 degrees / 0.1 m thresholds, opposite motions cancel) and ends
+/// with the annotated natural-language action.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The trajectory: TUM `timestamp tx ty tz qx qy qz qw` (camera-to-world,
+    /// `OpenCV` axes) or KITTI (12 numbers a line).
+    #[arg(long, value_name = "FILE")]
+    trajectory: PathBuf,
+    /// One image per trajectory line, in file-name order.
+    #[arg(long, value_name = "DIR")]
+    frames: PathBuf,
+    /// `{"instruction": str, "final_action": str}`.
+    #[arg(long, value_name = "FILE")]
+    annotations: PathBuf,
+    /// Output dataset folder.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Seconds between decisions.
+    #[arg(long, default_value_t = 1.5)]
+    interval: f64,
+    /// camera (motion in the camera's own axes) or gravity (gravity-aligned:
+    /// "down" is the mean camera y axis; use when the head pitches).
+    #[arg(long, default_value = "camera")]
+    motion_frame: String,
+    /// Frame rate of a KITTI trajectory (it has no time stamps).
+    #[arg(long, default_value_t = 10.0)]
+    kitti_fps: f64,
+}
+
+impl Args {
+    pub fn run(self) -> anyhow::Result<()> {
+        let mut config = PosesConfig::new(self.trajectory, self.frames, self.annotations);
+        config.interval = self.interval;
+        config.frame = self.motion_frame.parse()?;
+        config.kitti_fps = self.kitti_fps;
+        let bar = Bar::new();
+        let manifest = build_poses(&self.out, &config, &bar);
+        bar.finish();
+        report(&self.out, &manifest?);
+        Ok(())
+    }
+}

@@ -1,0 +1,298 @@
+//! The dataset folder: units of work cut into JSONL shards, images beside
+//! them, the manifest; atomic, resumable, byte-identical.
+//!
+//! Layout of `DIR`:
+//!
+//! ```text
+//! DIR/manifest.json
+//! DIR/shard-00000.jsonl          one EgoActing sample (with target) per line
+//! DIR/images/<unit>/<frame>-480.jpg, <frame>-240.jpg
+//! ```
+//!
+//! Image paths in samples are relative to `DIR`, where the shards are, so
+//! each line reads as a sample file of that folder. A unit (a simulated
+//! episode, a video, a VLN-CE episode) is built on its own from its inputs;
+//! units of a shard run in parallel and are written in unit order. A shard
+//! file appears whole (temp file + rename) and is then listed in the
+//! manifest; a rerun with the same arguments skips the listed shards, removes
+//! temp files a killed run left, and rebuilds the rest to the same bytes.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use ego_context::{EncodedImage, ImageOptions, ImageRef, Sample};
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::files::{remove_stale_temps, write_atomic};
+use crate::manifest::{DATASET_FORMAT, ImagesInfo, Manifest, ShardInfo, action_type, target_flags};
+
+/// What is being built: the manifest's identity of the build.
+#[derive(Debug, Clone)]
+pub struct BuildSpec {
+    /// sim, dagger, poses, egotaskqa, vlnce.
+    pub source: String,
+    /// The builder's arguments, as recorded in the manifest.
+    pub params: serde_json::Value,
+    /// The seed, where the source uses one.
+    pub seed: Option<u64>,
+    /// Units per shard (at least 1).
+    pub shard_size: usize,
+    /// Image sizes and quality.
+    pub images: ImageOptions,
+}
+
+/// Progress of a build, reported after each unit (the CLI draws a bar).
+pub trait Progress: Sync {
+    /// The build starts with `units` to do (already written shards excluded).
+    fn start(&self, _units: usize) {}
+    /// A unit finished with `samples` samples.
+    fn unit_done(&self, _samples: usize) {}
+}
+
+/// A [`Progress`] that reports nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {}
+
+/// What one unit writes: samples in order, images once each, skip counts.
+pub struct UnitContext<'a> {
+    dir: &'a Path,
+    unit: &'a str,
+    options: &'a ImageOptions,
+    written: HashMap<(String, u32), PathBuf>,
+    samples: Vec<Sample>,
+    skipped: BTreeMap<String, u64>,
+}
+
+impl UnitContext<'_> {
+    /// The unit's id.
+    pub fn unit(&self) -> &str {
+        self.unit
+    }
+
+    /// The image options.
+    pub fn options(&self) -> &ImageOptions {
+        self.options
+    }
+
+    /// The dataset path of frame `key` at `height`, written on first use from
+    /// `encode` (an encoder of that frame at that height).
+    pub fn image(
+        &mut self,
+        key: &str,
+        height: u32,
+        encode: impl FnOnce() -> Result<Arc<EncodedImage>>,
+    ) -> Result<ImageRef> {
+        if let Some(p) = self.written.get(&(key.to_string(), height)) {
+            return Ok(ImageRef::Path(p.clone()));
+        }
+        let rel = PathBuf::from(format!("images/{}/{key}-{height}.jpg", self.unit));
+        let enc = encode()?;
+        write_atomic(&self.dir.join(&rel), enc.jpeg())?;
+        self.written.insert((key.to_string(), height), rel.clone());
+        Ok(ImageRef::Path(rel))
+    }
+
+    /// The dataset path of an image file brought to `height` (read, resized
+    /// and re-encoded once per height).
+    pub fn file_image(&mut self, key: &str, file: &Path, height: u32) -> Result<ImageRef> {
+        let options = self.options.clone();
+        self.image(key, height, || {
+            Ok(ImageRef::Path(file.to_path_buf()).prepare(height, None, &options, "frame")?)
+        })
+    }
+
+    /// Adds a sample (its target must be set and non-empty).
+    pub fn push(&mut self, sample: Sample) -> Result<()> {
+        sample.validate()?;
+        if sample.target.as_deref().is_none_or(|t| t.trim().is_empty()) {
+            return Err(Error::Option(format!(
+                "unit {}: a dataset sample needs a target",
+                self.unit
+            )));
+        }
+        self.samples.push(sample);
+        Ok(())
+    }
+
+    /// Counts a candidate sample left out, by reason.
+    pub fn skip(&mut self, reason: &str) {
+        *self.skipped.entry(reason.to_string()).or_insert(0) += 1;
+    }
+}
+
+struct UnitOutput {
+    lines: String,
+    samples: u64,
+    counts: BTreeMap<String, u64>,
+    samples_with: BTreeMap<String, u64>,
+    skipped: BTreeMap<String, u64>,
+}
+
+fn finish_unit(cx: UnitContext<'_>) -> Result<UnitOutput> {
+    let mut out = UnitOutput {
+        lines: String::new(),
+        samples: cx.samples.len() as u64,
+        counts: BTreeMap::new(),
+        samples_with: BTreeMap::new(),
+        skipped: cx.skipped,
+    };
+    for s in &cx.samples {
+        out.lines.push_str(&s.to_json()?);
+        out.lines.push('\n');
+        let target = s.target.as_deref().unwrap_or_default();
+        if let Ok(actions) = ego_action::parse(target) {
+            for a in &actions {
+                *out.counts.entry(action_type(a).to_string()).or_insert(0) += 1;
+            }
+            let (turn, nla) = target_flags(&actions);
+            for (flag, name) in [(turn, "turn"), (nla, "nla")] {
+                if flag {
+                    *out.samples_with.entry(name.to_string()).or_insert(0) += 1;
+                }
+            }
+        } else {
+            *out.counts.entry("unparsed".to_string()).or_insert(0) += 1;
+        }
+    }
+    Ok(out)
+}
+
+/// Builds (or resumes) the dataset folder `dir` from `units` (id, input):
+/// `work` turns one unit into samples through its [`UnitContext`].
+pub fn build<U: Sync>(
+    dir: &Path,
+    spec: &BuildSpec,
+    units: &[(String, U)],
+    work: &(dyn Fn(&U, &mut UnitContext<'_>) -> Result<()> + Sync),
+    progress: &dyn Progress,
+) -> Result<Manifest> {
+    if spec.shard_size == 0 {
+        return Err(Error::Option("--shard-size must be at least 1".into()));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io("create folder", dir, e))?;
+    remove_stale_temps(dir)?;
+    let mut manifest = Manifest {
+        format: DATASET_FORMAT.into(),
+        tool: concat!("ego-data ", env!("CARGO_PKG_VERSION")).into(),
+        source: spec.source.clone(),
+        params: spec.params.clone(),
+        seed: spec.seed,
+        images: ImagesInfo {
+            recent_height: spec.images.recent_height,
+            history_height: spec.images.history_height,
+            jpeg_quality: spec.images.jpeg_quality,
+        },
+        shard_size: spec.shard_size,
+        complete: false,
+        units: units.len(),
+        samples: 0,
+        counts: BTreeMap::new(),
+        samples_with: BTreeMap::new(),
+        skipped: BTreeMap::new(),
+        shards: Vec::new(),
+    };
+    let manifest_path = dir.join("manifest.json");
+    if manifest_path.exists() {
+        let old = Manifest::read(dir)?;
+        if !old.same_build(&manifest) {
+            return Err(Error::Mismatch {
+                path: manifest_path,
+            });
+        }
+        // Trust a listed shard only while its file is there.
+        manifest.shards = (old.shards.into_iter())
+            .filter(|s| dir.join(&s.file).is_file())
+            .collect();
+    }
+    let chunks: Vec<&[(String, U)]> = units.chunks(spec.shard_size).collect();
+    let done: std::collections::HashSet<String> =
+        manifest.shards.iter().map(|s| s.file.clone()).collect();
+    let todo: usize = (chunks.iter().enumerate())
+        .filter(|(i, _)| !done.contains(&shard_name(*i)))
+        .map(|(_, c)| c.len())
+        .sum();
+    progress.start(todo);
+    for (i, chunk) in chunks.iter().enumerate() {
+        let file = shard_name(i);
+        if done.contains(&file) {
+            continue;
+        }
+        let outputs: Vec<UnitOutput> = chunk
+            .par_iter()
+            .map(|(id, input)| {
+                let mut cx = UnitContext {
+                    dir,
+                    unit: id,
+                    options: &spec.images,
+                    written: HashMap::new(),
+                    samples: Vec::new(),
+                    skipped: BTreeMap::new(),
+                };
+                work(input, &mut cx)?;
+                let out = finish_unit(cx)?;
+                progress.unit_done(out.samples as usize);
+                Ok(out)
+            })
+            .collect::<Result<_>>()?;
+        let mut info = ShardInfo {
+            file: file.clone(),
+            units: chunk.iter().map(|(id, _)| id.clone()).collect(),
+            samples: 0,
+            counts: BTreeMap::new(),
+            samples_with: BTreeMap::new(),
+            skipped: BTreeMap::new(),
+        };
+        let mut text = String::new();
+        for o in outputs {
+            text.push_str(&o.lines);
+            info.samples += o.samples;
+            for (dst, src) in [
+                (&mut info.counts, o.counts),
+                (&mut info.samples_with, o.samples_with),
+                (&mut info.skipped, o.skipped),
+            ] {
+                for (k, v) in src {
+                    *dst.entry(k).or_insert(0) += v;
+                }
+            }
+        }
+        write_atomic(&dir.join(&file), text.as_bytes())?;
+        manifest.shards.push(info);
+        manifest.shards.sort_by(|a, b| a.file.cmp(&b.file));
+        manifest.total();
+        write_atomic(&manifest_path, manifest.to_json().as_bytes())?;
+    }
+    manifest.complete = true;
+    manifest.total();
+    write_atomic(&manifest_path, manifest.to_json().as_bytes())?;
+    Ok(manifest)
+}
+
+fn shard_name(i: usize) -> String {
+    format!("shard-{i:05}.jsonl")
+}
+
+/// Reads every sample of a dataset folder, in shard order, with image paths
+/// resolving against the folder. Errors name the shard and line.
+pub fn read_samples(dir: &Path) -> Result<Vec<(PathBuf, usize, Sample)>> {
+    let manifest = Manifest::read(dir)?;
+    let mut out = Vec::new();
+    for shard in &manifest.shards {
+        let path = dir.join(&shard.file);
+        let text = crate::files::read_text(&path)?;
+        for (i, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let sample = Sample::from_json(line)
+                .map_err(|e| Error::line(&path, i + 1, e.to_string()))?
+                .with_base_dir(dir);
+            out.push((path.clone(), i + 1, sample));
+        }
+    }
+    Ok(out)
+}

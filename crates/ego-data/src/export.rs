@@ -1,0 +1,321 @@
+//! Exporters for the trainers people use, and the paper's balancing.
+//!
+//! Every record has one user turn, the EgoActing prompt rendered by
+//! `ego-context` ([`Prompt::render_text`], `<image>` where each image goes,
+//! history then recent), and one assistant turn, the target action text. The
+//! number of `<image>` marks is checked against the sample's images.
+//!
+//! - [`ExportFormat::LlamaFactory`]: a JSON array of `ShareGPT` records
+//!   `{"messages": [{"role": "user", "content"}, {"role": "assistant", "content"}],
+//!   "images": [...]}` and an entry named after the output file in
+//!   `dataset_info.json` beside it (created or updated).
+//! - [`ExportFormat::MsSwift`]: JSONL with the same keys, absolute image paths.
+//! - [`ExportFormat::QwenVl`]: the Qwen-VL finetune JSON array
+//!   `{"image": [...], "conversations": [{"from": "human", "value"}, {"from": "gpt", "value"}]}`.
+//!
+//! LLaMA-Factory and Qwen-VL image paths are relative to the output file's
+//! folder when the dataset lies below it (their loaders resolve against the
+//! dataset folder / `data_path`), else absolute.
+//!
+//! Balancing: a sample whose target has a turn is written `turn_factor`
+//! times, one with an NLA (stop included) `nla_factor` times, the larger when
+//! both. Fractional factors are spread evenly and deterministically: the
+//! k-th oversampled sample gets `⌊S_k⌋ − ⌊S_{k−1}⌋` copies, `S_k` the running
+//! sum of factors.
+
+use std::path::{Component, Path, PathBuf};
+
+use ego_context::{IMAGE_PLACEHOLDER, ImageRef, Prompt, Sample};
+use serde_json::{Value, json};
+
+use crate::dataset::read_samples;
+use crate::error::{Error, Result};
+use crate::files::write_atomic;
+use crate::manifest::target_flags;
+
+/// The trainer format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// LLaMA-Factory `ShareGPT` JSON + `dataset_info.json` entry.
+    LlamaFactory,
+    /// ms-swift JSONL.
+    MsSwift,
+    /// Qwen-VL (Qwen2.5-VL `qwen-vl-finetune`) JSON.
+    QwenVl,
+}
+
+impl std::str::FromStr for ExportFormat {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "llamafactory" | "llama-factory" => Ok(Self::LlamaFactory),
+            "ms-swift" | "swift" => Ok(Self::MsSwift),
+            "qwen-vl" | "qwenvl" => Ok(Self::QwenVl),
+            other => Err(Error::Option(format!(
+                "unknown export format `{other}` (expected llamafactory, ms-swift or qwen-vl)"
+            ))),
+        }
+    }
+}
+
+/// Oversampling factors (1 keeps every sample once).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Balance {
+    /// Copies of a sample whose target has a turn.
+    pub turn_factor: f64,
+    /// Copies of a sample whose target has an NLA.
+    pub nla_factor: f64,
+}
+
+impl Default for Balance {
+    fn default() -> Balance {
+        Balance {
+            turn_factor: 1.0,
+            nla_factor: 1.0,
+        }
+    }
+}
+
+impl Balance {
+    fn check(&self) -> Result<()> {
+        for (name, f) in [("turn", self.turn_factor), ("nla", self.nla_factor)] {
+            if !(f.is_finite() && (1.0..=1000.0).contains(&f)) {
+                return Err(Error::Option(format!(
+                    "the {name} factor must be between 1 and 1000, got {f}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Copies of each sample, in order, under the balancing rule.
+pub fn balance_copies(targets: &[Option<String>], balance: &Balance) -> Vec<usize> {
+    let mut sum = 0.0f64;
+    targets
+        .iter()
+        .map(|t| {
+            let actions = t
+                .as_deref()
+                .and_then(|t| ego_action::parse(t).ok())
+                .unwrap_or_default();
+            let (turn, nla) = target_flags(&actions);
+            let f = match (turn, nla) {
+                (true, true) => balance.turn_factor.max(balance.nla_factor),
+                (true, false) => balance.turn_factor,
+                (false, true) => balance.nla_factor,
+                (false, false) => return 1,
+            };
+            let before = (sum + 1e-9).floor();
+            sum += f;
+            ((sum + 1e-9).floor() - before) as usize
+        })
+        .collect()
+}
+
+/// What an export wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExportSummary {
+    /// Samples read.
+    pub samples: usize,
+    /// Records written (after balancing).
+    pub records: usize,
+}
+
+fn canonical(p: &Path) -> Result<PathBuf> {
+    std::fs::canonicalize(p).map_err(|e| Error::io("resolve", p, e))
+}
+
+/// `path` relative to `base` when it lies below it.
+fn relative_below(path: &Path, base: &Path) -> Option<PathBuf> {
+    let rel = path.strip_prefix(base).ok()?;
+    rel.components()
+        .all(|c| matches!(c, Component::Normal(_)))
+        .then(|| rel.to_path_buf())
+}
+
+fn path_string(p: &Path) -> Result<String> {
+    p.to_str()
+        .map(str::to_string)
+        .ok_or_else(|| Error::input(p, "image path is not UTF-8"))
+}
+
+/// Exports the dataset folder `input` to `out` in `format`.
+pub fn export(
+    input: &Path,
+    out: &Path,
+    format: ExportFormat,
+    balance: &Balance,
+) -> Result<ExportSummary> {
+    balance.check()?;
+    let dir = canonical(input)?;
+    let samples = read_samples(&dir)?;
+    let out_dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&out_dir).map_err(|e| Error::io("create folder", &out_dir, e))?;
+    let out_dir = canonical(&out_dir)?;
+    let prompt = Prompt::default();
+    let targets: Vec<Option<String>> = samples.iter().map(|(_, _, s)| s.target.clone()).collect();
+    let copies = balance_copies(&targets, balance);
+    let mut records = Vec::new();
+    for ((shard, line, sample), n) in samples.iter().zip(copies) {
+        let rec =
+            record(&prompt, sample, &dir, &out_dir, format).map_err(|message| Error::Export {
+                message,
+                path: shard.clone(),
+                line: *line,
+            })?;
+        records.extend(std::iter::repeat_n(rec, n));
+    }
+    let text = if format == ExportFormat::MsSwift {
+        let mut s = String::new();
+        for r in &records {
+            s.push_str(&r.to_string());
+            s.push('\n');
+        }
+        s
+    } else {
+        let mut s = serde_json::to_string_pretty(&records).unwrap_or_default();
+        s.push('\n');
+        s
+    };
+    write_atomic(out, text.as_bytes())?;
+    if format == ExportFormat::LlamaFactory {
+        update_dataset_info(out, &out_dir)?;
+    }
+    Ok(ExportSummary {
+        samples: samples.len(),
+        records: records.len(),
+    })
+}
+
+fn record(
+    prompt: &Prompt,
+    sample: &Sample,
+    dir: &Path,
+    out_dir: &Path,
+    format: ExportFormat,
+) -> std::result::Result<Value, String> {
+    let target = (sample.target.as_deref())
+        .filter(|t| !t.trim().is_empty())
+        .ok_or("the sample has no target")?;
+    let user = prompt.render_text(sample).map_err(|e| e.to_string())?;
+    let refs =
+        (sample.history.iter().map(|h| &h.image)).chain(sample.recent.iter().map(|r| &r.image));
+    let mut images = Vec::new();
+    for r in refs {
+        let ImageRef::Path(p) = r else {
+            return Err("an image is not a file path (datasets hold files, not data: URLs)".into());
+        };
+        let abs = if p.is_absolute() {
+            p.clone()
+        } else {
+            dir.join(p)
+        };
+        let shown = match format {
+            ExportFormat::MsSwift => abs,
+            _ => relative_below(&abs, out_dir).unwrap_or(abs),
+        };
+        images.push(path_string(&shown).map_err(|e| e.to_string())?);
+    }
+    let marks = user.matches(IMAGE_PLACEHOLDER).count();
+    if marks != images.len() {
+        return Err(format!(
+            "the prompt has {marks} {IMAGE_PLACEHOLDER} marks for {} images",
+            images.len()
+        ));
+    }
+    Ok(match format {
+        ExportFormat::LlamaFactory | ExportFormat::MsSwift => json!({
+            "messages": [
+                {"role": "user", "content": user},
+                {"role": "assistant", "content": target},
+            ],
+            "images": images,
+        }),
+        ExportFormat::QwenVl => json!({
+            "image": images,
+            "conversations": [
+                {"from": "human", "value": user},
+                {"from": "gpt", "value": target},
+            ],
+        }),
+    })
+}
+
+/// Adds (or replaces) the entry for `out` in `dataset_info.json` beside it.
+fn update_dataset_info(out: &Path, out_dir: &Path) -> Result<()> {
+    let info_path = out_dir.join("dataset_info.json");
+    let mut info: serde_json::Map<String, Value> = if info_path.exists() {
+        crate::files::read_json(&info_path)?
+    } else {
+        serde_json::Map::new()
+    };
+    let file_name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = out
+        .file_stem()
+        .map_or_else(|| "egoacting".into(), |n| n.to_string_lossy().into_owned());
+    info.insert(
+        name,
+        json!({
+            "file_name": file_name,
+            "formatting": "sharegpt",
+            "columns": {"messages": "messages", "images": "images"},
+            "tags": {
+                "role_tag": "role",
+                "content_tag": "content",
+                "user_tag": "user",
+                "assistant_tag": "assistant",
+            },
+        }),
+    );
+    let mut text = serde_json::to_string_pretty(&info).unwrap_or_default();
+    text.push('\n');
+    write_atomic(&info_path, text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn balancing_spreads_fractional_factors() {
+        let t = |s: &str| Some(s.to_string());
+        let targets = [
+            t("Move forward 0.50 meters"),
+            t("Turn left 20.0 degrees"),
+            t("Turn right 20.0 degrees; Move forward 0.30 meters"),
+            t("Pick up the cup"),
+            t("Stop and no action"),
+        ];
+        let b = Balance {
+            turn_factor: 1.5,
+            nla_factor: 3.0,
+        };
+        // running sums 1.5, 3.0 (turns), 6.0, 9.0 (NLAs): 1, 2, 3, 3 copies
+        assert_eq!(balance_copies(&targets, &b), [1, 1, 2, 3, 3]);
+        assert_eq!(balance_copies(&targets, &Balance::default()), [1; 5]);
+        assert!(
+            Balance {
+                turn_factor: 0.5,
+                nla_factor: 1.0
+            }
+            .check()
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn relative_paths_only_below_the_base() {
+        assert_eq!(
+            relative_below(Path::new("/a/b/c.jpg"), Path::new("/a")),
+            Some(PathBuf::from("b/c.jpg"))
+        );
+        assert_eq!(relative_below(Path::new("/x/c.jpg"), Path::new("/a")), None);
+    }
+}

@@ -1,0 +1,47 @@
+//! Dataset builders and exporters: EgoActing training samples from the
+//! simulator, `DAgger` runs, camera-pose trajectories, EgoTaskQA and VLN-CE,
+//! written as resumable, byte-identical dataset folders and exported for
+//! LLaMA-Factory, ms-swift and Qwen-VL finetuning.
+//!
+//! A dataset folder ([`build`]) holds JSONL shards of [`Sample`](ego_context::Sample)s with
+//! `target` set, their JPEG images (recent 480p, history 240p) and a
+//! [`Manifest`]. Each source turns its inputs into units (an episode, a
+//! video) that are built independently, in parallel, and written in order:
+//!
+//! - [`build_sim`]: the oracle drives simulated episodes through the agent
+//!   loop and executor (`sim`), or any policy drives and the oracle labels
+//!   every visited state (`dagger`).
+//! - [`build_poses`]: a TUM/KITTI camera trajectory read off into movement
+//!   actions every 1.5 s (`NaVILA`'s recipe), ending in an annotated NLA.
+//! - [`build_egotaskqa`]: EgoTaskQA action intervals, as the paper's appendix.
+//! - [`build_vlnce`]: VLN-CE R2R episodes and ground-truth actions.
+//!
+//! [`export`] writes a folder for a trainer, with the paper's balancing
+//! ([`Balance`]).
+
+mod dataset;
+mod egotaskqa;
+mod error;
+mod export;
+mod files;
+mod manifest;
+mod pose;
+mod poses;
+mod sim;
+mod vlnce;
+
+pub use self::dataset::{BuildSpec, NoProgress, Progress, UnitContext, build, read_samples};
+pub use self::egotaskqa::{EgoTaskQaConfig, build_egotaskqa, clean_action_name};
+pub use self::error::{Error, Result};
+pub use self::export::{Balance, ExportFormat, ExportSummary, balance_copies, export};
+pub use self::files::write_atomic;
+pub use self::manifest::{
+    DATASET_FORMAT, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
+};
+pub use self::pose::{
+    CameraPose, MotionFrame, PoseFormat, mean_down, motion_between, parse_trajectory,
+    read_trajectory,
+};
+pub use self::poses::{Annotations, PosesConfig, build_poses, decisions};
+pub use self::sim::{SimConfig, build_sim, sim_units};
+pub use self::vlnce::{VlnceConfig, build_vlnce};

@@ -1,0 +1,154 @@
+//! `manifest.json`: what a dataset folder holds and how it was built.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use ego_action::Action;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// The `format` field of every manifest this crate writes.
+pub const DATASET_FORMAT: &str = "egoacting-dataset/1";
+
+/// Image settings of a dataset (the paper's: recent 480p, history 240p).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImagesInfo {
+    /// Height of recent frames, pixels.
+    pub recent_height: u32,
+    /// Height of history frames, pixels.
+    pub history_height: u32,
+    /// JPEG quality.
+    pub jpeg_quality: u8,
+}
+
+/// One JSONL shard: a fixed run of units (episodes, videos).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShardInfo {
+    /// File name inside the dataset folder (`shard-00000.jsonl`).
+    pub file: String,
+    /// Units it covers, in order.
+    pub units: Vec<String>,
+    /// Samples (lines) it holds.
+    pub samples: u64,
+    /// Actions per type over its targets.
+    pub counts: BTreeMap<String, u64>,
+    /// Samples whose target has a turn (`turn`) or an NLA (`nla`).
+    pub samples_with: BTreeMap<String, u64>,
+    /// Candidate samples left out, by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
+
+/// The dataset's `manifest.json`.
+///
+/// ```json
+/// {"format": "egoacting-dataset/1", "tool": "ego-data 0.1.0", "source": "sim",
+///  "params": {...}, "seed": 0, "images": {"recent_height": 480, ...},
+///  "shard_size": 16, "complete": true, "units": 20, "samples": 311,
+///  "counts": {"move": 280, "turn": 120, "stop": 12, ...},
+///  "samples_with": {"nla": 20, "turn": 120}, "skipped": {},
+///  "shards": [{"file": "shard-00000.jsonl", "units": [...], "samples": 250, ...}]}
+/// ```
+///
+/// It holds no time stamp or host name: a rerun writes the same bytes.
+/// `complete` is false while a build is under way; a resumed build trusts
+/// exactly the shards listed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// [`DATASET_FORMAT`].
+    pub format: String,
+    /// The crate and version that wrote it.
+    pub tool: String,
+    /// sim, dagger, poses, egotaskqa or vlnce.
+    pub source: String,
+    /// The builder's arguments.
+    pub params: serde_json::Value,
+    /// The seed, where the source uses one.
+    pub seed: Option<u64>,
+    /// Image settings.
+    pub images: ImagesInfo,
+    /// Units per shard.
+    pub shard_size: usize,
+    /// Whether every shard is written.
+    pub complete: bool,
+    /// Units in the whole build.
+    pub units: usize,
+    /// Samples over all written shards.
+    pub samples: u64,
+    /// Actions per type over all targets (turn, look, move, sidewalk, height,
+    /// speech, interaction, manipulation, stop).
+    pub counts: BTreeMap<String, u64>,
+    /// Samples whose target has a turn or an NLA (what balancing oversamples).
+    pub samples_with: BTreeMap<String, u64>,
+    /// Candidates left out, by reason, over all shards.
+    pub skipped: BTreeMap<String, u64>,
+    /// The shards written, in order.
+    pub shards: Vec<ShardInfo>,
+}
+
+impl Manifest {
+    /// Reads `DIR/manifest.json`.
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        let path = dir.join("manifest.json");
+        let text = crate::files::read_text(&path)?;
+        serde_json::from_str(&text).map_err(|source| Error::Json { path, source })
+    }
+
+    /// The manifest as pretty JSON with a final newline.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+
+    /// Whether `other` was built with the same arguments (resumable into this folder).
+    pub(crate) fn same_build(&self, other: &Manifest) -> bool {
+        self.format == other.format
+            && self.source == other.source
+            && self.params == other.params
+            && self.seed == other.seed
+            && self.images == other.images
+            && self.shard_size == other.shard_size
+            && self.units == other.units
+    }
+
+    /// Recomputes the totals from the shards.
+    pub(crate) fn total(&mut self) {
+        self.samples = self.shards.iter().map(|s| s.samples).sum();
+        let sum = |f: fn(&ShardInfo) -> &BTreeMap<String, u64>| {
+            let mut out = BTreeMap::new();
+            for s in &self.shards {
+                for (k, v) in f(s) {
+                    *out.entry(k.clone()).or_insert(0) += v;
+                }
+            }
+            out
+        };
+        self.counts = sum(|s| &s.counts);
+        self.samples_with = sum(|s| &s.samples_with);
+        self.skipped = sum(|s| &s.skipped);
+    }
+}
+
+/// The JSON type name of an action (DESIGN.md's action JSON `type`).
+pub fn action_type(a: &Action) -> &'static str {
+    match a {
+        Action::Motion(m) => m.kind().json_type(),
+        Action::Speech(_) => "speech",
+        Action::Interaction(_) => "interaction",
+        Action::Manipulation(_) => "manipulation",
+        Action::Stop => "stop",
+    }
+}
+
+/// Whether a target has a turn and whether it has an NLA (stop included).
+pub fn target_flags(actions: &[Action]) -> (bool, bool) {
+    let turn = actions
+        .iter()
+        .any(|a| matches!(a, Action::Motion(m) if m.axis() == ego_action::Axis::Yaw));
+    let nla = actions.iter().any(|a| !matches!(a, Action::Motion(_)));
+    (turn, nla)
+}

@@ -1,0 +1,260 @@
+//! Camera-pose trajectories to movement actions, as `NaVILA` reads them: the
+//! motion is summed over consecutive pose pairs (opposite motions cancel) and
+//! read off every `interval` seconds (1.5 s), with the paper's thresholds.
+//!
+//! Decision frames: the first pose is one. Key times are `t0 + k·interval`
+//! (the first pose at or after each), plus the last pose. At a key, the
+//! motion summed since the last decision frame becomes that frame's action
+//! when any axis passes its threshold ([`MotionDelta::to_motions`]) and the
+//! key becomes the next decision frame; otherwise the key is skipped (counted
+//! as `still_interval`) and the sum runs on. The last decision frame's target
+//! is the annotation's natural-language `final_action`. Each decision frame
+//! gives one sample, its context chosen over the decision frames by the
+//! EgoActing selection rule, as the episode memory would at inference.
+
+use std::path::{Path, PathBuf};
+
+use ego_action::{MotionDelta, Thresholds};
+use ego_context::{HistoryEntry, ImageOptions, RecentEntry, Sample, select_frames};
+use serde::Deserialize;
+
+use crate::dataset::{BuildSpec, Progress, UnitContext, build};
+use crate::error::{Error, Result};
+use crate::files::list_images;
+use crate::manifest::Manifest;
+use crate::pose::{
+    CameraPose, MotionFrame, PoseFormat, add_delta, data_lines, mean_down, motion_between,
+    parse_trajectory,
+};
+
+/// A video's annotation file: `{"instruction": str, "final_action": str}`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Annotations {
+    /// The instruction.
+    pub instruction: String,
+    /// The natural language action that ends the trajectory.
+    pub final_action: String,
+}
+
+/// The `poses` source's inputs and settings.
+#[derive(Debug, Clone)]
+pub struct PosesConfig {
+    /// The trajectory (TUM, or KITTI).
+    pub trajectory: PathBuf,
+    /// One image per trajectory line, in file-name order.
+    pub frames: PathBuf,
+    /// The annotation file.
+    pub annotations: PathBuf,
+    /// Seconds between decisions (1.5).
+    pub interval: f64,
+    /// Camera-local or gravity-aligned motion.
+    pub frame: MotionFrame,
+    /// The pose format; `None` detects it (`.tum` or 8 numbers a line: TUM;
+    /// 12 numbers: KITTI at `kitti_fps`).
+    pub format: Option<PoseFormat>,
+    /// Frame rate of KITTI files (which have no time stamps).
+    pub kitti_fps: f64,
+    /// Thresholds (the paper's 5 degrees, 0.1 m).
+    pub thresholds: Thresholds,
+}
+
+impl PosesConfig {
+    /// The paper's settings for these inputs.
+    pub fn new(trajectory: PathBuf, frames: PathBuf, annotations: PathBuf) -> PosesConfig {
+        PosesConfig {
+            trajectory,
+            frames,
+            annotations,
+            interval: 1.5,
+            frame: MotionFrame::Camera,
+            format: None,
+            kitti_fps: 10.0,
+            thresholds: Thresholds::default(),
+        }
+    }
+}
+
+/// The decision frames (pose indices) and the action text after each but the last.
+pub fn decisions(
+    poses: &[CameraPose],
+    interval: f64,
+    frame: MotionFrame,
+    thresholds: &Thresholds,
+) -> (Vec<usize>, Vec<String>, usize) {
+    let down = mean_down(poses);
+    let t0 = poses.first().map_or(0.0, |p| p.t);
+    let mut frames = vec![0];
+    let mut actions = Vec::new();
+    let mut still = 0;
+    let mut acc = MotionDelta::default();
+    let mut k = 1.0;
+    for i in 1..poses.len() {
+        add_delta(
+            &mut acc,
+            &motion_between(&poses[i - 1], &poses[i], frame, down),
+        );
+        let rel = poses[i].t - t0;
+        let mut key = i + 1 == poses.len();
+        while rel >= k * interval - 1e-9 {
+            key = true;
+            k += 1.0;
+        }
+        if !key {
+            continue;
+        }
+        let motions = acc.to_motions(thresholds);
+        if motions.is_empty() {
+            still += 1;
+            continue;
+        }
+        let acts: Vec<ego_action::Action> = motions.into_iter().map(Into::into).collect();
+        actions.push(ego_action::print(&acts));
+        frames.push(i);
+        acc = MotionDelta::default();
+    }
+    (frames, actions, still)
+}
+
+fn detect_format(path: &Path, text: &str, fps: f64) -> PoseFormat {
+    if path.extension().is_some_and(|e| e == "tum") {
+        return PoseFormat::Tum;
+    }
+    let first = text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'));
+    match first.map(|l| l.split_whitespace().count()) {
+        Some(12) => PoseFormat::Kitti { fps },
+        _ => PoseFormat::Tum,
+    }
+}
+
+/// Builds the samples of one video into `cx`.
+pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> {
+    let ann: Annotations = crate::files::read_json(&config.annotations)?;
+    let final_action = ego_action::parse(&ann.final_action)
+        .map(|a| ego_action::print(&a))
+        .map_err(|e| Error::input(&config.annotations, format!("final_action: {e}")))?;
+    if final_action.is_empty() {
+        return Err(Error::input(&config.annotations, "final_action is empty"));
+    }
+    let text = crate::files::read_text(&config.trajectory)?;
+    let format = config
+        .format
+        .unwrap_or_else(|| detect_format(&config.trajectory, &text, config.kitti_fps));
+    let poses = parse_trajectory(&text, &config.trajectory, format)?;
+    let images = list_images(&config.frames)?;
+    if images.len() < poses.len() {
+        let line = data_lines(&text).get(images.len()).copied().unwrap_or(0);
+        return Err(Error::line(
+            &config.trajectory,
+            line,
+            format!(
+                "no frame for this pose: {} holds {} images for {} poses",
+                config.frames.display(),
+                images.len(),
+                poses.len()
+            ),
+        ));
+    }
+    if images.len() > poses.len() {
+        return Err(Error::input(
+            &config.frames,
+            format!(
+                "{} images for {} poses in {} (one image per pose line)",
+                images.len(),
+                poses.len(),
+                config.trajectory.display()
+            ),
+        ));
+    }
+    let (frames, actions, still) =
+        decisions(&poses, config.interval, config.frame, &config.thresholds);
+    for _ in 0..still {
+        cx.skip("still_interval");
+    }
+    let t0 = poses[0].t;
+    let (hh, rh) = (cx.options().history_height, cx.options().recent_height);
+    for k in 0..frames.len() {
+        let sel = select_frames(k + 1);
+        let key = |j: usize| {
+            images[frames[j]]
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
+        let history = (sel.history.iter())
+            .map(|&j| {
+                Ok(HistoryEntry {
+                    image: cx.file_image(&key(j), &images[frames[j]], hh)?,
+                    t: poses[frames[j]].t - t0,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let recent = (sel.recent.iter())
+            .map(|&j| {
+                Ok(RecentEntry {
+                    image: cx.file_image(&key(j), &images[frames[j]], rh)?,
+                    t: poses[frames[j]].t - t0,
+                    actions: (j < k).then(|| actions[j].clone()),
+                })
+            })
+            .collect::<Result<_>>()?;
+        let mut s = Sample::new(ann.instruction.clone(), history, recent)?;
+        s.target = Some(
+            actions
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| final_action.clone()),
+        );
+        s.meta.insert("source".into(), "poses".into());
+        s.meta.insert("video".into(), cx.unit().into());
+        s.meta.insert("step".into(), k.into());
+        s.meta.insert(
+            "frame".into(),
+            images[frames[k]]
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+                .into(),
+        );
+        cx.push(s)?;
+    }
+    Ok(())
+}
+
+/// Builds (or resumes) a dataset from one video's poses in `dir`.
+pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) -> Result<Manifest> {
+    if !(config.interval.is_finite() && config.interval > 0.0) {
+        return Err(Error::Option(format!(
+            "--interval must be positive, got {}",
+            config.interval
+        )));
+    }
+    let unit = config
+        .trajectory
+        .file_stem()
+        .map_or_else(|| "video".into(), |s| s.to_string_lossy().into_owned());
+    let spec = BuildSpec {
+        source: "poses".into(),
+        params: serde_json::json!({
+            "trajectory": config.trajectory.display().to_string(),
+            "frames": config.frames.display().to_string(),
+            "annotations": config.annotations.display().to_string(),
+            "interval": config.interval,
+            "frame": format!("{:?}", config.frame).to_lowercase(),
+            "thresholds": config.thresholds,
+        }),
+        seed: None,
+        shard_size: 1,
+        images: ImageOptions::default(),
+    };
+    build(
+        dir,
+        &spec,
+        &[(unit, ())],
+        &|(), cx| poses_unit(config, cx),
+        progress,
+    )
+}
