@@ -43,6 +43,14 @@ pub(crate) enum Shape {
 }
 
 impl Shape {
+    /// Centre and radius of a circle around the shape.
+    fn bound(&self) -> (f64, f64, f64) {
+        match *self {
+            Shape::Circle { cx, cy, r } => (cx, cy, r),
+            Shape::Rect { cx, cy, hx, hy, .. } => (cx, cy, hx.hypot(hy)),
+        }
+    }
+
     pub(crate) fn rect(cx: f64, cy: f64, sx: f64, sy: f64, yaw: f64) -> Shape {
         Shape::Rect {
             cx,
@@ -253,6 +261,12 @@ impl Obstacles {
         let mut best = (edge, ObstacleSource::FloorEdge);
         for o in &self.list {
             if o.z0 >= top || o.z1 <= 0.0 {
+                continue;
+            }
+            // The bounding circle is a lower bound of the distance.
+            let (bx, by, br) = o.shape.bound();
+            let reach = best.0 + br;
+            if reach > 0.0 && (x - bx) * (x - bx) + (y - by) * (y - by) >= reach * reach {
                 continue;
             }
             let d = o.shape.distance(x, y);

@@ -27,8 +27,15 @@ pub struct Args {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let mode: MotionMode = self.motion.parse()?;
-        let planner = Planner::new(PlannerConfig { mode, forward_factor: self.forward_factor, ..PlannerConfig::default() })?;
-        let actions = ego_action::parse(&self.actions).map_err(|e| ExitError { code: 2, message: e.to_string() })?;
+        let planner = Planner::new(PlannerConfig {
+            mode,
+            forward_factor: self.forward_factor,
+            ..PlannerConfig::default()
+        })?;
+        let actions = ego_action::parse(&self.actions).map_err(|e| ExitError {
+            code: 2,
+            message: e.to_string(),
+        })?;
         let segments = planner.plan(&actions);
         let mut out = std::io::stdout().lock();
         if self.json {

@@ -35,9 +35,13 @@ pub fn load_scene(spec: &str) -> anyhow::Result<(Scene, Option<Episode>)> {
             bail!("scene `{spec}`: expected gen:SUITE:SEED or gen:SUITE:SEED:INDEX");
         }
         let suite: Suite = parts[0].parse()?;
-        let seed: u64 = parts[1].parse().with_context(|| format!("scene `{spec}`: seed `{}` is not a number", parts[1]))?;
+        let seed: u64 = parts[1]
+            .parse()
+            .with_context(|| format!("scene `{spec}`: seed `{}` is not a number", parts[1]))?;
         let index: usize = match parts.get(2) {
-            Some(i) => i.parse().with_context(|| format!("scene `{spec}`: index `{i}` is not a number"))?,
+            Some(i) => i
+                .parse()
+                .with_context(|| format!("scene `{spec}`: index `{i}` is not a number"))?,
             None => 0,
         };
         let e = generate_episode(suite, seed, index)?;
@@ -50,7 +54,11 @@ pub fn load_scene(spec: &str) -> anyhow::Result<(Scene, Option<Episode>)> {
 pub fn parse_pose(text: &str) -> anyhow::Result<Pose> {
     let v: Vec<f64> = text
         .split(',')
-        .map(|s| s.trim().parse::<f64>().with_context(|| format!("pose `{text}`: `{}` is not a number", s.trim())))
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .with_context(|| format!("pose `{text}`: `{}` is not a number", s.trim()))
+        })
         .collect::<anyhow::Result<_>>()?;
     if !(3..=5).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
         bail!("pose `{text}`: expected X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]] with finite numbers");
@@ -63,9 +71,17 @@ pub fn parse_pose(text: &str) -> anyhow::Result<Pose> {
 
 /// `WxH`.
 pub fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = text.split_once(['x', 'X']).with_context(|| format!("size `{text}`: expected WxH, e.g. 640x480"))?;
-    let w = w.trim().parse().with_context(|| format!("size `{text}`: bad width"))?;
-    let h = h.trim().parse().with_context(|| format!("size `{text}`: bad height"))?;
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("size `{text}`: expected WxH, e.g. 640x480"))?;
+    let w = w
+        .trim()
+        .parse()
+        .with_context(|| format!("size `{text}`: bad width"))?;
+    let h = h
+        .trim()
+        .parse()
+        .with_context(|| format!("size `{text}`: bad height"))?;
     Ok((w, h))
 }
 

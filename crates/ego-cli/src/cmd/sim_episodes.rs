@@ -60,7 +60,11 @@ impl Args {
             writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
         } else {
             for e in &list {
-                let nla = if e.reference_nla.is_empty() { "-" } else { &e.reference_nla };
+                let nla = if e.reference_nla.is_empty() {
+                    "-"
+                } else {
+                    &e.reference_nla
+                };
                 writeln!(out, "{}\t{}\t{}", e.id, e.instruction, nla)?;
             }
         }

@@ -51,10 +51,21 @@ impl Args {
         };
         let mode: MotionMode = self.motion.parse()?;
         let noise: NoiseMode = self.noise.parse()?;
-        let planner = Planner::new(PlannerConfig { mode, forward_factor: self.forward_factor, ..PlannerConfig::default() })?;
-        let mut options = WorldOptions { noise, seed: self.seed, ..WorldOptions::default() };
+        let planner = Planner::new(PlannerConfig {
+            mode,
+            forward_factor: self.forward_factor,
+            ..PlannerConfig::default()
+        })?;
+        let mut options = WorldOptions {
+            noise,
+            seed: self.seed,
+            ..WorldOptions::default()
+        };
         options.body.sliding = self.sliding;
-        let actions = ego_action::parse(&self.actions).map_err(|e| ExitError { code: 2, message: e.to_string() })?;
+        let actions = ego_action::parse(&self.actions).map_err(|e| ExitError {
+            code: 2,
+            message: e.to_string(),
+        })?;
         let mut world = match &episode {
             Some(e) => e.world_from(start, options)?,
             None => World::new(scene, start, options)?,
@@ -74,7 +85,11 @@ impl Args {
         });
         let mut stdout = std::io::stdout().lock();
         if self.json {
-            writeln!(stdout, "{}", serde_json::to_string(&out).context("encoding JSON")?)?;
+            writeln!(
+                stdout,
+                "{}",
+                serde_json::to_string(&out).context("encoding JSON")?
+            )?;
         } else {
             writeln!(
                 stdout,
@@ -88,7 +103,13 @@ impl Args {
                 world.events().len()
             )?;
             for e in world.events() {
-                writeln!(stdout, "  {} -> {} ({})", e.action, e.target.as_deref().unwrap_or("-"), e.detail)?;
+                writeln!(
+                    stdout,
+                    "  {} -> {} ({})",
+                    e.action,
+                    e.target.as_deref().unwrap_or("-"),
+                    e.detail
+                )?;
             }
         }
         Ok(())
