@@ -13,14 +13,21 @@ fn render(c: &mut Criterion) {
         let mut w = e.world(WorldOptions::default()).unwrap();
         let tris = w.mesh().tris.len();
         let mut r = Renderer::new();
-        c.bench_function(&format!("render_640x480_{suite}_{tris}tris"), |b| b.iter(|| w.render(&mut r)));
+        c.bench_function(&format!("render_640x480_{suite}_{tris}tris"), |b| {
+            b.iter(|| w.render(&mut r))
+        });
     }
 }
 
 fn step(c: &mut Criterion) {
     let e = generate_episode(Suite::Vln, 1, 0).unwrap();
     let w0 = e.world(WorldOptions::default()).unwrap();
-    let seg = Segment { vx: 0.5, wz: 0.3, duration: 1.5, ..Segment::default() };
+    let seg = Segment {
+        vx: 0.5,
+        wz: 0.3,
+        duration: 1.5,
+        ..Segment::default()
+    };
     c.bench_function("step_1.5s_segment_vln", |b| {
         b.iter(|| {
             let mut w = w0.probe();
@@ -28,8 +35,12 @@ fn step(c: &mut Criterion) {
         });
     });
     let oracle = Oracle::new(&e, OracleConfig::default()).unwrap();
-    c.bench_function("oracle_decision_vln", |b| b.iter(|| oracle.next_actions(&w0)));
-    c.bench_function("generate_episode_vln", |b| b.iter(|| generate_episode(Suite::Vln, 1, 3).unwrap()));
+    c.bench_function("oracle_decision_vln", |b| {
+        b.iter(|| oracle.next_actions(&w0))
+    });
+    c.bench_function("generate_episode_vln", |b| {
+        b.iter(|| generate_episode(Suite::Vln, 1, 3).unwrap())
+    });
 }
 
 criterion_group!(benches, render, step);
