@@ -5,7 +5,8 @@
 //! frame–action pairs (480p), the newest without its action. This crate keeps
 //! the [`EpisodeMemory`], applies the selection rule ([`select_frames`]),
 //! resizes with `fast_image_resize` and encodes JPEG with `jpeg-encoder`
-//! (each frame once per resolution per episode), and renders the
+//! (each frame once per resolution per episode; with the `turbojpeg` feature
+//! the system's libjpeg-turbo encodes instead, about 4× faster), and renders the
 //! [`Sample`] through the [`Prompt`] template as plain text, as an OpenAI
 //! chat-completions body ([`ChatRequest`]) or as neutral [`Part`]s.
 //!

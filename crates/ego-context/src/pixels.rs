@@ -162,15 +162,57 @@ fn encode_jpeg(image: &RgbImage, quality: u8) -> Result<EncodedImage> {
     let (Ok(w16), Ok(h16)) = (u16::try_from(width), u16::try_from(height)) else {
         return Err(err("JPEG is limited to 65535 pixels a side".into()));
     };
+    let out = encode_raw(image, w16, h16, quality.clamp(1, 100)).map_err(err)?;
+    Ok(EncodedImage::new(out, width, height))
+}
+
+/// 4:2:0 with box-averaged chroma at every quality, as libjpeg/PIL write by default.
+#[cfg(not(feature = "turbojpeg"))]
+fn encode_raw(
+    image: &RgbImage,
+    w: u16,
+    h: u16,
+    quality: u8,
+) -> std::result::Result<Vec<u8>, String> {
     let mut out = Vec::with_capacity(image.as_raw().len() / 8);
-    let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100));
-    // 4:2:0 with box-averaged chroma at every quality, as libjpeg/PIL write by default.
+    let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality);
     encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::F_2_2);
     encoder.set_chroma_subsampling_method(jpeg_encoder::ChromaSubsamplingMethod::Average);
     encoder
-        .encode(image.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
-        .map_err(|e| err(e.to_string()))?;
-    Ok(EncodedImage::new(out, width, height))
+        .encode(image.as_raw(), w, h, jpeg_encoder::ColorType::Rgb)
+        .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+/// libjpeg-turbo, 4:2:0 (its default downsampling is the box average).
+#[cfg(feature = "turbojpeg")]
+fn encode_raw(
+    image: &RgbImage,
+    w: u16,
+    h: u16,
+    quality: u8,
+) -> std::result::Result<Vec<u8>, String> {
+    thread_local! {
+        static COMPRESSOR: std::cell::RefCell<Option<turbojpeg::Compressor>> = const { std::cell::RefCell::new(None) };
+    }
+    let (w, h) = (usize::from(w), usize::from(h));
+    let img = turbojpeg::Image {
+        pixels: image.as_raw().as_slice(),
+        width: w,
+        pitch: w * 3,
+        height: h,
+        format: turbojpeg::PixelFormat::RGB,
+    };
+    COMPRESSOR.with(|cell| {
+        let mut slot = cell.borrow_mut();
+        let c = match &mut *slot {
+            Some(c) => c,
+            None => slot.insert(turbojpeg::Compressor::new().map_err(|e| e.to_string())?),
+        };
+        c.set_quality(i32::from(quality));
+        c.set_subsamp(turbojpeg::Subsamp::Sub2x2);
+        c.compress_to_vec(img).map_err(|e| e.to_string())
+    })
 }
 
 /// Format and size from the header alone.
