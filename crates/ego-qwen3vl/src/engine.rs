@@ -1,0 +1,752 @@
+//! The engine: a loaded checkpoint with its tokenizer, template and processor; prompt
+//! preparation with 3-D position ids; the vision-feature cache; generation and sampling.
+
+use std::collections::{HashMap, VecDeque};
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use candle_core::{DType, Device, Tensor};
+use image::RgbImage;
+use serde::Serialize;
+use tokenizers::Tokenizer;
+
+use crate::checkpoint::Weights;
+use crate::config::{Config, GenerationConfig, read_json};
+use crate::error::{Error, Result};
+use crate::messages::{Message, template_view};
+use crate::processor::{ChatTemplate, ImageProcessor};
+use crate::text::{Deepstack, TextModel};
+use crate::vision::{VisionFeatures, VisionModel};
+
+/// How to load a checkpoint.
+#[derive(Debug, Clone)]
+pub struct LoadOptions {
+    /// A PEFT LoRA adapter folder to merge.
+    pub lora: Option<PathBuf>,
+    /// Where to run (CPU, or CUDA with the `cuda` feature).
+    pub device: Device,
+    /// Compute dtype; f32 on CPU and bf16 on CUDA when `None`.
+    pub dtype: Option<DType>,
+    /// The model name reported to clients; the folder name when `None`.
+    pub name: Option<String>,
+    /// Vision features kept for frames seen again (0 disables the cache).
+    pub vision_cache: usize,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self {
+            lora: None,
+            device: Device::Cpu,
+            dtype: None,
+            name: None,
+            vision_cache: 64,
+        }
+    }
+}
+
+/// Sampling and stopping for one request.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerateOptions {
+    /// Most tokens to generate.
+    pub max_new_tokens: usize,
+    /// 0 is greedy.
+    pub temperature: f64,
+    /// Nucleus mass (1 keeps everything).
+    pub top_p: f64,
+    /// Candidates kept (0 keeps everything).
+    pub top_k: usize,
+    /// Seed of the sampler.
+    pub seed: u64,
+    /// Stop at `<|im_end|>` or an EOS id (tests turn it off to compare fixed lengths).
+    pub stop_at_eos: bool,
+}
+
+impl Default for GenerateOptions {
+    fn default() -> Self {
+        Self {
+            max_new_tokens: 64,
+            temperature: 0.2,
+            top_p: 1.0,
+            top_k: 0,
+            seed: 0,
+            stop_at_eos: true,
+        }
+    }
+}
+
+/// Why generation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FinishReason {
+    /// A stop token.
+    Stop,
+    /// `max_new_tokens`.
+    Length,
+}
+
+/// Where the time of one request went.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct GenerationTimings {
+    /// Template, tokenizer and image preprocessing (cache misses only).
+    pub prepare_ms: f64,
+    /// The vision tower (cache misses only).
+    pub vision_ms: f64,
+    /// The prompt's forward pass, to the first token's logits.
+    pub prefill_ms: f64,
+    /// All decode steps.
+    pub decode_ms: f64,
+    /// Decode steps per second.
+    pub decode_tokens_per_s: f64,
+    /// Images run through the tower.
+    pub images_encoded: usize,
+    /// Images whose features came from the cache.
+    pub images_cached: usize,
+}
+
+/// The result of one request.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Generation {
+    /// Generated ids (the stop token excluded).
+    pub tokens: Vec<u32>,
+    /// Their text, special tokens skipped.
+    pub text: String,
+    /// Prompt length in tokens.
+    pub prompt_tokens: usize,
+    /// `<|image_pad|>` tokens per image.
+    pub image_tokens: Vec<usize>,
+    /// The five largest first-step logits, `[id, logit]`.
+    pub first_token_top: Vec<(u32, f32)>,
+    /// Why it ended.
+    pub finish_reason: FinishReason,
+    /// Where the time went.
+    pub timings: GenerationTimings,
+}
+
+/// A tokenized prompt.
+#[derive(Debug, Clone)]
+pub struct Prompt {
+    /// The rendered template (one `<|image_pad|>` per image).
+    pub text: String,
+    /// Token ids after image-token expansion.
+    pub input_ids: Vec<u32>,
+    /// `[t, h, w]` per image.
+    pub grids: Vec<[usize; 3]>,
+    images: Vec<Arc<RgbImage>>,
+}
+
+type CacheKey = (u64, u32, u32);
+
+struct VisionCache {
+    cap: usize,
+    map: HashMap<CacheKey, Arc<VisionFeatures>>,
+    order: VecDeque<CacheKey>,
+}
+
+impl VisionCache {
+    fn get(&self, k: &CacheKey) -> Option<Arc<VisionFeatures>> {
+        self.map.get(k).cloned()
+    }
+
+    fn put(&mut self, k: CacheKey, v: Arc<VisionFeatures>) {
+        if self.cap == 0 {
+            return;
+        }
+        if self.map.insert(k, v).is_none() {
+            self.order.push_back(k);
+        }
+        while self.order.len() > self.cap {
+            if let Some(old) = self.order.pop_front() {
+                self.map.remove(&old);
+            }
+        }
+    }
+}
+
+fn image_key(img: &RgbImage) -> u64 {
+    let mut h = std::hash::DefaultHasher::new();
+    img.dimensions().hash(&mut h);
+    img.as_raw().hash(&mut h);
+    h.finish()
+}
+
+/// A loaded Qwen3-VL checkpoint, ready to answer chat requests.
+pub struct Engine {
+    cfg: Config,
+    vision: VisionModel,
+    text: TextModel,
+    tokenizer: Tokenizer,
+    template: ChatTemplate,
+    processor: ImageProcessor,
+    stop_ids: Vec<u32>,
+    image_pad: String,
+    cache: VisionCache,
+    name: String,
+    device: Device,
+    dtype: DType,
+    merged: usize,
+    defaults: GenerationConfig,
+}
+
+impl std::fmt::Debug for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Engine")
+            .field("name", &self.name)
+            .field("device", &self.device)
+            .field("dtype", &self.dtype)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Engine {
+    /// Loads the checkpoint folder `dir` (and the adapter in `options.lora`).
+    pub fn load(dir: &Path, options: &LoadOptions) -> Result<Self> {
+        let cfg = Config::from_file(&dir.join("config.json"))?;
+        let dtype = options.dtype.unwrap_or(if options.device.is_cpu() {
+            DType::F32
+        } else {
+            DType::BF16
+        });
+        let tok_path = dir.join("tokenizer.json");
+        if !tok_path.is_file() {
+            return Err(Error::Missing {
+                what: "tokenizer",
+                path: tok_path,
+            });
+        }
+        let tokenizer = Tokenizer::from_file(&tok_path)
+            .map_err(|e| Error::Tokenizer(format!("{e}: {}", tok_path.display())))?;
+        let mut template = ChatTemplate::from_dir(dir)?;
+        let tk_cfg: serde_json::Value = if dir.join("tokenizer_config.json").is_file() {
+            read_json(&dir.join("tokenizer_config.json"), "tokenizer config")?
+        } else {
+            serde_json::Value::Null
+        };
+        for key in ["bos_token", "eos_token", "pad_token", "unk_token"] {
+            let v = tk_cfg.get(key);
+            let s = v
+                .and_then(|v| v.as_str())
+                .or_else(|| v.and_then(|v| v.get("content")).and_then(|c| c.as_str()));
+            if let Some(s) = s {
+                template.set_special(key, s);
+            }
+        }
+        let processor = ImageProcessor::from_dir(dir, &cfg.vision_config)?;
+        let defaults: GenerationConfig = if dir.join("generation_config.json").is_file() {
+            read_json(&dir.join("generation_config.json"), "generation config")?
+        } else {
+            GenerationConfig::default()
+        };
+        let mut stop_ids: Vec<u32> = Vec::new();
+        if let Some(id) = tokenizer.token_to_id("<|im_end|>") {
+            stop_ids.push(id);
+        }
+        for ids in [&defaults.eos_token_id, &cfg.text_config.eos_token_id]
+            .into_iter()
+            .flatten()
+        {
+            stop_ids.extend(ids.to_vec());
+        }
+        stop_ids.sort_unstable();
+        stop_ids.dedup();
+        let image_pad = tokenizer.id_to_token(cfg.image_token_id).ok_or_else(|| {
+            Error::Tokenizer(format!(
+                "image_token_id {} is not in the vocabulary",
+                cfg.image_token_id
+            ))
+        })?;
+
+        let weights = Weights::open(dir, options.lora.as_deref(), dtype, &options.device)?;
+        let vision = VisionModel::load(&weights, &cfg.vision_config, &options.device, dtype)?;
+        let text = TextModel::load(&weights, &cfg, &options.device, dtype)?;
+        weights.check_adapter_used()?;
+        let merged = weights.merged_modules();
+        let name = options.name.clone().unwrap_or_else(|| {
+            dir.file_name()
+                .map_or_else(|| "qwen3-vl".into(), |n| n.to_string_lossy().into_owned())
+        });
+        tracing::debug!(%name, ?dtype, merged, "loaded Qwen3-VL");
+        Ok(Self {
+            cfg,
+            vision,
+            text,
+            tokenizer,
+            template,
+            processor,
+            stop_ids,
+            image_pad,
+            cache: VisionCache {
+                cap: options.vision_cache,
+                map: HashMap::new(),
+                order: VecDeque::new(),
+            },
+            name,
+            device: options.device.clone(),
+            dtype,
+            merged,
+            defaults,
+        })
+    }
+
+    /// The name reported to clients.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The checkpoint's config.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// The image processor.
+    pub fn processor(&self) -> &ImageProcessor {
+        &self.processor
+    }
+
+    /// The tokenizer.
+    pub fn tokenizer(&self) -> &Tokenizer {
+        &self.tokenizer
+    }
+
+    /// The checkpoint's generation defaults.
+    pub fn generation_defaults(&self) -> &GenerationConfig {
+        &self.defaults
+    }
+
+    /// Ids that end generation.
+    pub fn stop_ids(&self) -> &[u32] {
+        &self.stop_ids
+    }
+
+    /// Modules the LoRA adapter changed (0 without one).
+    pub fn merged_modules(&self) -> usize {
+        self.merged
+    }
+
+    /// Renders the chat template (generation prompt added).
+    pub fn render(&self, messages: &[Message]) -> Result<String> {
+        let (view, _) = template_view(messages);
+        self.template.render(&view, true)
+    }
+
+    /// Renders, expands each image's `<|image_pad|>` to its token count and tokenizes.
+    pub fn prepare(&self, messages: &[Message]) -> Result<Prompt> {
+        let (view, images) = template_view(messages);
+        let text = self.template.render(&view, true)?;
+        let pieces: Vec<&str> = text.split(self.image_pad.as_str()).collect();
+        if pieces.len() != images.len() + 1 {
+            return Err(Error::Request(format!(
+                "the template wrote {} image tokens for {} images",
+                pieces.len() - 1,
+                images.len()
+            )));
+        }
+        let mut grids = Vec::with_capacity(images.len());
+        let mut expanded = String::with_capacity(text.len());
+        expanded.push_str(pieces[0]);
+        for (i, (img, rest)) in images.iter().zip(&pieces[1..]).enumerate() {
+            let (h, w) = self
+                .processor
+                .smart_resize(img.height(), img.width())
+                .map_err(|message| Error::Image { index: i, message })?;
+            let p = self.cfg.vision_config.patch_size as u32;
+            let grid = [1, (h / p) as usize, (w / p) as usize];
+            expanded.push_str(&self.image_pad.repeat(self.processor.tokens_for_grid(grid)));
+            expanded.push_str(rest);
+            grids.push(grid);
+        }
+        let enc = self
+            .tokenizer
+            .encode(expanded.as_str(), false)
+            .map_err(|e| Error::Tokenizer(e.to_string()))?;
+        Ok(Prompt {
+            text,
+            input_ids: enc.get_ids().to_vec(),
+            grids,
+            images,
+        })
+    }
+
+    /// 3-D position ids as transformers' `get_rope_index`, and the offset of text
+    /// positions after the prompt (`max + 1 − len`).
+    pub fn rope_index(&self, prompt: &Prompt) -> Result<(Vec<[u32; 3]>, i64)> {
+        let ids = &prompt.input_ids;
+        let m = self.cfg.vision_config.spatial_merge_size;
+        let mut pos = Vec::with_capacity(ids.len());
+        let mut cur: u32 = 0;
+        let mut grids = prompt.grids.iter();
+        let mut i = 0;
+        while i < ids.len() {
+            if ids[i] == self.cfg.image_token_id {
+                let g = grids.next().ok_or_else(|| {
+                    Error::Request("more image tokens in the prompt than images".into())
+                })?;
+                let (t, h, w) = (g[0], g[1] / m, g[2] / m);
+                let n = t * h * w;
+                if i + n > ids.len() || ids[i..i + n].iter().any(|&x| x != self.cfg.image_token_id)
+                {
+                    return Err(Error::Request(
+                        "image tokens do not match the image grids".into(),
+                    ));
+                }
+                let mut max = cur;
+                for tt in 0..t {
+                    for hh in 0..h {
+                        for ww in 0..w {
+                            let p = [cur + tt as u32, cur + hh as u32, cur + ww as u32];
+                            max = max.max(p[0]).max(p[1]).max(p[2]);
+                            pos.push(p);
+                        }
+                    }
+                }
+                cur = max + 1;
+                i += n;
+            } else {
+                pos.push([cur; 3]);
+                cur += 1;
+                i += 1;
+            }
+        }
+        if grids.next().is_some() {
+            return Err(Error::Request(
+                "fewer image tokens in the prompt than images".into(),
+            ));
+        }
+        let delta = i64::from(cur) - ids.len() as i64;
+        Ok((pos, delta))
+    }
+
+    fn vision_features(
+        &mut self,
+        prompt: &Prompt,
+        timings: &mut GenerationTimings,
+    ) -> Result<Vec<Arc<VisionFeatures>>> {
+        let mut out = Vec::with_capacity(prompt.images.len());
+        for (i, (img, grid)) in prompt.images.iter().zip(&prompt.grids).enumerate() {
+            let p = self.cfg.vision_config.patch_size as u32;
+            let key = (image_key(img), grid[2] as u32 * p, grid[1] as u32 * p);
+            if let Some(f) = self.cache.get(&key) {
+                timings.images_cached += 1;
+                out.push(f);
+                continue;
+            }
+            let t0 = Instant::now();
+            let processed = self.processor.process(img, i)?;
+            timings.prepare_ms += ms(t0.elapsed());
+            let t1 = Instant::now();
+            let f = Arc::new(
+                self.vision
+                    .encode(&processed.pixel_values, processed.grid_thw)?,
+            );
+            timings.vision_ms += ms(t1.elapsed());
+            timings.images_encoded += 1;
+            self.cache.put(key, f.clone());
+            out.push(f);
+        }
+        Ok(out)
+    }
+
+    fn prefill(
+        &mut self,
+        prompt: &Prompt,
+        capacity: usize,
+        timings: &mut GenerationTimings,
+    ) -> Result<(Tensor, i64)> {
+        if prompt.input_ids.is_empty() {
+            return Err(Error::Request("empty prompt".into()));
+        }
+        let feats = self.vision_features(prompt, timings)?;
+        let t0 = Instant::now();
+        let (positions, delta) = self.rope_index(prompt)?;
+        let ids = &prompt.input_ids;
+        let l = ids.len();
+        let vocab = self.text.vocab() as u32;
+        if let Some(&bad) = ids.iter().find(|&&i| i >= vocab) {
+            return Err(Error::Request(format!(
+                "token id {bad} is outside the vocabulary"
+            )));
+        }
+        let text = self.text.embed(ids)?;
+        let image_pos: Vec<u32> = ids
+            .iter()
+            .enumerate()
+            .filter(|&(_, &t)| t == self.cfg.image_token_id)
+            .map(|(i, _)| i as u32)
+            .collect();
+        let embeds;
+        let deepstack;
+        if feats.is_empty() {
+            embeds = text;
+            deepstack = None;
+        } else {
+            let vis = Tensor::cat(
+                &feats.iter().map(|f| f.embeds.clone()).collect::<Vec<_>>(),
+                0,
+            )?;
+            if vis.dim(0)? != image_pos.len() {
+                return Err(Error::Request(format!(
+                    "{} image tokens for {} image features",
+                    image_pos.len(),
+                    vis.dim(0)?
+                )));
+            }
+            // Row i takes text row i, or image row k for the k-th image token.
+            let mut k = 0u32;
+            let gather: Vec<u32> = ids
+                .iter()
+                .enumerate()
+                .map(|(i, &t)| {
+                    if t == self.cfg.image_token_id {
+                        k += 1;
+                        l as u32 + k - 1
+                    } else {
+                        i as u32
+                    }
+                })
+                .collect();
+            let all = Tensor::cat(&[text, vis.to_dtype(self.dtype)?], 0)?;
+            embeds = all.index_select(&Tensor::from_vec(gather, l, &self.device)?, 0)?;
+            let layers = feats.first().map_or(0, |f| f.deepstack.len());
+            let features = (0..layers)
+                .map(|j| {
+                    Tensor::cat(
+                        &feats
+                            .iter()
+                            .map(|f| f.deepstack[j].clone())
+                            .collect::<Vec<_>>(),
+                        0,
+                    )
+                })
+                .collect::<candle_core::Result<Vec<_>>>()?;
+            let n = image_pos.len();
+            deepstack = Some(Deepstack {
+                positions: Tensor::from_vec(image_pos, n, &self.device)?,
+                features,
+            });
+        }
+        self.text.reset(capacity);
+        let logits = self.text.forward(&embeds, &positions, deepstack.as_ref())?;
+        timings.prefill_ms = ms(t0.elapsed());
+        Ok((logits, delta))
+    }
+
+    /// The first-step logits of a prepared prompt (f32, one per vocabulary entry).
+    pub fn first_logits(&mut self, prompt: &Prompt) -> Result<Vec<f32>> {
+        let mut t = GenerationTimings::default();
+        let (logits, _) = self.prefill(prompt, prompt.input_ids.len() + 1, &mut t)?;
+        Ok(logits.to_vec1()?)
+    }
+
+    /// Answers `messages`.
+    pub fn generate(
+        &mut self,
+        messages: &[Message],
+        options: &GenerateOptions,
+    ) -> Result<Generation> {
+        let t0 = Instant::now();
+        let prompt = self.prepare(messages)?;
+        let prep = ms(t0.elapsed());
+        let mut g = self.generate_prompt(&prompt, options)?;
+        g.timings.prepare_ms += prep;
+        Ok(g)
+    }
+
+    /// Generates from a prepared prompt.
+    pub fn generate_prompt(
+        &mut self,
+        prompt: &Prompt,
+        options: &GenerateOptions,
+    ) -> Result<Generation> {
+        if !(options.temperature.is_finite() && options.temperature >= 0.0) {
+            return Err(Error::Request(format!(
+                "temperature {} must be finite and >= 0",
+                options.temperature
+            )));
+        }
+        if !(options.top_p > 0.0 && options.top_p <= 1.0) {
+            return Err(Error::Request(format!(
+                "top_p {} must be in (0, 1]",
+                options.top_p
+            )));
+        }
+        let mut timings = GenerationTimings::default();
+        let capacity = prompt.input_ids.len() + options.max_new_tokens + 1;
+        let (mut logits, delta) = self.prefill(prompt, capacity, &mut timings)?;
+        let first: Vec<f32> = logits.to_vec1()?;
+        let first_token_top = top_n(&first, 5);
+        let mut rng = SplitMix64(options.seed);
+        let mut tokens = Vec::new();
+        let mut finish = FinishReason::Length;
+        let t0 = Instant::now();
+        let mut steps = 0usize;
+        let mut row = first;
+        while tokens.len() < options.max_new_tokens {
+            let next = sample(&row, options, &mut rng);
+            if options.stop_at_eos && self.stop_ids.contains(&next) {
+                finish = FinishReason::Stop;
+                break;
+            }
+            tokens.push(next);
+            if tokens.len() == options.max_new_tokens {
+                break;
+            }
+            let s = (prompt.input_ids.len() + tokens.len() - 1) as i64 + delta;
+            let p = u32::try_from(s).map_err(|_| Error::Request("position overflow".into()))?;
+            let e = self.text.embed(&[next])?;
+            logits = self.text.forward(&e, &[[p; 3]], None)?;
+            row = logits.to_vec1()?;
+            steps += 1;
+        }
+        let decode = t0.elapsed();
+        timings.decode_ms = ms(decode);
+        timings.decode_tokens_per_s = if steps > 0 {
+            steps as f64 / decode.as_secs_f64()
+        } else {
+            0.0
+        };
+        let text = self
+            .tokenizer
+            .decode(&tokens, true)
+            .map_err(|e| Error::Tokenizer(e.to_string()))?;
+        Ok(Generation {
+            tokens,
+            text,
+            prompt_tokens: prompt.input_ids.len(),
+            image_tokens: prompt
+                .grids
+                .iter()
+                .map(|g| self.processor.tokens_for_grid(*g))
+                .collect(),
+            first_token_top,
+            finish_reason: finish,
+            timings,
+        })
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn top_n(row: &[f32], n: usize) -> Vec<(u32, f32)> {
+    let mut idx: Vec<u32> = (0..row.len() as u32).collect();
+    idx.sort_by(|&a, &b| row[b as usize].total_cmp(&row[a as usize]).then(a.cmp(&b)));
+    idx.into_iter()
+        .take(n)
+        .map(|i| (i, row[i as usize]))
+        .collect()
+}
+
+/// A small seeded generator (SplitMix64): the same seed gives the same tokens.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Greedy at temperature 0; otherwise temperature, then top-k, then top-p (the order of
+/// transformers' logits warpers), then a draw.
+fn sample(row: &[f32], o: &GenerateOptions, rng: &mut SplitMix64) -> u32 {
+    let argmax = || {
+        row.iter()
+            .enumerate()
+            .fold((0usize, f32::NEG_INFINITY), |best, (i, &v)| {
+                if v > best.1 { (i, v) } else { best }
+            })
+            .0 as u32
+    };
+    if o.temperature == 0.0 {
+        return argmax();
+    }
+    let mut idx: Vec<usize> = (0..row.len()).collect();
+    idx.sort_by(|&a, &b| row[b].total_cmp(&row[a]).then(a.cmp(&b)));
+    if o.top_k > 0 {
+        idx.truncate(o.top_k);
+    }
+    let max = f64::from(row[idx[0]]);
+    let mut probs: Vec<f64> = idx
+        .iter()
+        .map(|&i| ((f64::from(row[i]) - max) / o.temperature).exp())
+        .collect();
+    let total: f64 = probs.iter().sum();
+    for p in &mut probs {
+        *p /= total;
+    }
+    if o.top_p < 1.0 {
+        let mut acc = 0.0;
+        let mut keep = probs.len();
+        for (j, p) in probs.iter().enumerate() {
+            acc += p;
+            if acc >= o.top_p {
+                keep = j + 1;
+                break;
+            }
+        }
+        probs.truncate(keep);
+        idx.truncate(keep);
+        let total: f64 = probs.iter().sum();
+        for p in &mut probs {
+            *p /= total;
+        }
+    }
+    let u = rng.next_f64();
+    let mut acc = 0.0;
+    for (j, p) in probs.iter().enumerate() {
+        acc += p;
+        if u < acc {
+            return idx[j] as u32;
+        }
+    }
+    idx.last().map_or_else(argmax, |&i| i as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_is_seeded_and_greedy_at_zero() {
+        let row = [0.1f32, 2.0, 1.9, -1.0];
+        let greedy = GenerateOptions {
+            temperature: 0.0,
+            ..GenerateOptions::default()
+        };
+        assert_eq!(sample(&row, &greedy, &mut SplitMix64(1)), 1);
+        let warm = GenerateOptions {
+            temperature: 1.0,
+            ..GenerateOptions::default()
+        };
+        let a: Vec<u32> = {
+            let mut r = SplitMix64(7);
+            (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
+        };
+        let b: Vec<u32> = {
+            let mut r = SplitMix64(7);
+            (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
+        };
+        assert_eq!(a, b);
+        assert!(a.contains(&2));
+        let k1 = GenerateOptions {
+            temperature: 1.0,
+            top_k: 1,
+            ..GenerateOptions::default()
+        };
+        assert!((0..16).all(|_| sample(&row, &k1, &mut SplitMix64(3)) == 1));
+        let p = GenerateOptions {
+            temperature: 1.0,
+            top_p: 0.4,
+            ..GenerateOptions::default()
+        };
+        let mut r = SplitMix64(5);
+        assert!((0..32).all(|_| sample(&row, &p, &mut r) == 1));
+    }
+}

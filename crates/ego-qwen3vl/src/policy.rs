@@ -1,0 +1,103 @@
+//! The `native` policy backend: EgoActing samples answered in-process by the engine.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use ego_context::{ImageOptions, Part, Prompt, Sample};
+use ego_policy::{Decision, Policy};
+
+use crate::engine::{Engine, GenerateOptions};
+use crate::messages::{Content, Message};
+
+/// A [`Policy`] that renders the sample with the EgoActing prompt into one user message
+/// (text and images in order) and decides with the engine in this process.
+#[derive(Debug)]
+pub struct NativePolicy {
+    engine: Engine,
+    prompt: Prompt,
+    images: ImageOptions,
+    options: GenerateOptions,
+}
+
+impl NativePolicy {
+    /// A policy over `engine` with the bundled prompt, default image sizes and `options`
+    /// (the paper samples at temperature 0.2).
+    pub fn new(engine: Engine, options: GenerateOptions) -> Self {
+        Self {
+            engine,
+            prompt: Prompt::default(),
+            images: ImageOptions::default(),
+            options,
+        }
+    }
+
+    /// Replaces the prompt template.
+    #[must_use]
+    pub fn with_prompt(mut self, prompt: Prompt) -> Self {
+        self.prompt = prompt;
+        self
+    }
+
+    /// Replaces the image sizes.
+    #[must_use]
+    pub fn with_images(mut self, images: ImageOptions) -> Self {
+        self.images = images;
+        self
+    }
+
+    /// The engine, for timings and inspection.
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// The sample as engine messages.
+    pub fn messages(&self, sample: &Sample) -> ego_policy::Result<Vec<Message>> {
+        let parts = self.prompt.render_parts(sample, &self.images)?;
+        let mut content = Vec::with_capacity(parts.len());
+        for p in parts {
+            match p {
+                Part::Text(t) => content.push(Content::Text(t)),
+                Part::Image { image, slot, index } => {
+                    let img = image::load_from_memory(image.jpeg()).map_err(|e| {
+                        self.failure(format!("cannot decode the {slot:?} image {index}: {e}"))
+                    })?;
+                    content.push(Content::Image(Arc::new(img.to_rgb8())));
+                }
+            }
+        }
+        Ok(vec![Message::parts("user", content)])
+    }
+
+    fn failure(&self, message: String) -> ego_policy::Error {
+        // ego-policy has no variant for an in-process backend; this one carries the
+        // engine's message under a `native://` address.
+        ego_policy::Error::BadResponse {
+            url: format!("native://{}", self.engine.name()),
+            message,
+        }
+    }
+}
+
+impl Policy for NativePolicy {
+    fn model(&self) -> &str {
+        self.engine.name()
+    }
+
+    fn decide(&mut self, sample: &Sample) -> ego_policy::Result<Decision> {
+        let t0 = Instant::now();
+        let messages = self.messages(sample)?;
+        let build = t0.elapsed();
+        let t1 = Instant::now();
+        let g = self
+            .engine
+            .generate(&messages, &self.options)
+            .map_err(|e| self.failure(e.to_string()))?;
+        Ok(Decision::from_text(
+            self.engine.name(),
+            g.text,
+            build,
+            t1.elapsed(),
+            1,
+        ))
+    }
+}

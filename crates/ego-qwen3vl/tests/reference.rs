@@ -1,0 +1,172 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! The engine against transformers' reference outputs for the tiny random-weight
+//! checkpoint in `tests/data` (made by `tests/data/make_fixture.py`): processor pixels,
+//! prompt ids, first-step logits and 8 greedy tokens, with and without the PEFT adapter.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use ego_qwen3vl::{Config, Content, Engine, GenerateOptions, LoadOptions, Message};
+
+fn data() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
+}
+
+fn reference() -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(data().join("reference.json")).unwrap()).unwrap()
+}
+
+fn tensors() -> std::collections::HashMap<String, candle_core::Tensor> {
+    candle_core::safetensors::load(
+        data().join("reference.safetensors"),
+        &candle_core::Device::Cpu,
+    )
+    .unwrap()
+}
+
+fn image(name: &str) -> Arc<image::RgbImage> {
+    Arc::new(image::open(data().join(name)).unwrap().to_rgb8())
+}
+
+fn messages(r: &serde_json::Value) -> Vec<Message> {
+    let parts = r["messages"][0]["content"].as_array().unwrap();
+    let mut images = r["images"].as_array().unwrap().iter();
+    let content = parts
+        .iter()
+        .map(|p| match p["type"].as_str().unwrap() {
+            "text" => Content::Text(p["text"].as_str().unwrap().to_string()),
+            _ => Content::Image(image(images.next().unwrap().as_str().unwrap())),
+        })
+        .collect();
+    vec![Message::parts("user", content)]
+}
+
+fn engine(lora: bool) -> Engine {
+    let options = LoadOptions {
+        lora: lora.then(|| data().join("tiny-lora")),
+        ..LoadOptions::default()
+    };
+    Engine::load(&data().join("tiny"), &options).unwrap()
+}
+
+#[test]
+fn processor_pixels_and_grids_match_transformers() {
+    let r = reference();
+    let e = engine(false);
+    let mut rows: Vec<f32> = Vec::new();
+    let mut grids = Vec::new();
+    let mut row_len = 0;
+    for (i, name) in r["images"].as_array().unwrap().iter().enumerate() {
+        let p = e
+            .processor()
+            .process(&image(name.as_str().unwrap()), i)
+            .unwrap();
+        row_len = p.row_len();
+        grids.push(p.grid_thw.to_vec());
+        rows.extend_from_slice(&p.pixel_values);
+    }
+    let want_grids: Vec<Vec<usize>> = serde_json::from_value(r["image_grid_thw"].clone()).unwrap();
+    assert_eq!(grids, want_grids);
+    assert_eq!(
+        vec![rows.len() / row_len, row_len],
+        serde_json::from_value::<Vec<usize>>(r["pixel_shape"].clone()).unwrap()
+    );
+    let t = tensors();
+    let want: Vec<Vec<f32>> = t["pixel_rows"].to_vec2().unwrap();
+    let sampled: Vec<usize> = serde_json::from_value(r["pixel_rows"].clone()).unwrap();
+    let mut max_err = 0f32;
+    for (k, &row) in sampled.iter().enumerate() {
+        for (a, b) in rows[row * row_len..(row + 1) * row_len]
+            .iter()
+            .zip(&want[k])
+        {
+            max_err = max_err.max((a - b).abs());
+        }
+    }
+    eprintln!("pixel max abs err {max_err:e}");
+    assert!(max_err <= 1e-6, "pixel max abs err {max_err}");
+    let sum: f64 = rows.iter().map(|&v| f64::from(v)).sum();
+    let abs: f64 = rows.iter().map(|&v| f64::from(v).abs()).sum();
+    assert!(
+        (sum - r["pixel_sum"].as_f64().unwrap()).abs() < 1e-2,
+        "sum {sum}"
+    );
+    assert!(
+        (abs - r["pixel_abs_sum"].as_f64().unwrap()).abs() < 1e-2,
+        "abs sum {abs}"
+    );
+}
+
+#[test]
+fn prompt_text_and_token_ids_match_transformers() {
+    let r = reference();
+    let e = engine(false);
+    let m = messages(&r);
+    assert_eq!(e.render(&m).unwrap(), r["text"].as_str().unwrap());
+    let p = e.prepare(&m).unwrap();
+    let want: Vec<u32> = serde_json::from_value(r["input_ids"].clone()).unwrap();
+    assert_eq!(p.input_ids, want);
+    assert_eq!(p.grids, vec![[1, 16, 20], [1, 30, 40]]);
+}
+
+fn check_logits_and_greedy(lora: bool) {
+    let r = reference();
+    let mut e = engine(lora);
+    let m = messages(&r);
+    let p = e.prepare(&m).unwrap();
+    let key = if lora { "logits_lora" } else { "logits_base" };
+    let want: Vec<f32> = tensors()[key].to_vec1().unwrap();
+    let got = e.first_logits(&p).unwrap();
+    assert_eq!(got.len(), want.len());
+    let err = got
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    eprintln!("{key}: max abs err {err:e}");
+    assert!(err <= 1e-3, "{key}: max abs err {err}");
+    let options = GenerateOptions {
+        max_new_tokens: 8,
+        temperature: 0.0,
+        stop_at_eos: false,
+        ..GenerateOptions::default()
+    };
+    let g = e.generate_prompt(&p, &options).unwrap();
+    let key = if lora { "greedy_lora" } else { "greedy_base" };
+    let want: Vec<u32> = serde_json::from_value(r[key].clone()).unwrap();
+    assert_eq!(g.tokens, want, "{key}");
+    assert_eq!(g.prompt_tokens, 450);
+    assert_eq!(g.image_tokens, vec![80, 300]);
+    // The same request again reuses the KV cache buffers and the cached vision features.
+    let again = e.generate_prompt(&p, &options).unwrap();
+    assert_eq!(again.tokens, want);
+    assert_eq!(again.timings.images_cached, 2);
+    assert_eq!(again.timings.images_encoded, 0);
+}
+
+#[test]
+fn logits_and_greedy_tokens_match_transformers() {
+    check_logits_and_greedy(false);
+}
+
+#[test]
+fn logits_and_greedy_tokens_match_transformers_with_lora() {
+    let e = engine(true);
+    // all-linear: every vision, merger and text projection (18 vision + 21 text here).
+    assert_eq!(e.merged_modules(), 39);
+    drop(e);
+    check_logits_and_greedy(true);
+}
+
+#[test]
+fn config_forms_of_4_57_and_5_x_agree() {
+    let new = Config::from_json(&std::fs::read_to_string(data().join("tiny/config.json")).unwrap())
+        .unwrap();
+    let old = Config::from_json(&std::fs::read_to_string(data().join("config_4_57.json")).unwrap())
+        .unwrap();
+    for c in [&new, &old] {
+        assert!((c.text_config.rope_theta() - 5e6).abs() < 1e-6);
+        assert_eq!(c.text_config.mrope_section(), vec![6, 5, 5]);
+        assert!(c.tied_embeddings());
+    }
+}
