@@ -544,10 +544,18 @@ impl AdapterConfig {
         if self.alpha_pattern.as_ref().is_some_and(|m| !m.is_empty()) {
             return Some("alpha_pattern is not supported".into());
         }
-        if self.layer_replication.as_ref().is_some_and(|v| !v.is_null()) {
+        if self
+            .layer_replication
+            .as_ref()
+            .is_some_and(|v| !v.is_null())
+        {
             return Some("layer_replication is not supported".into());
         }
-        if self.trainable_token_indices.as_ref().is_some_and(|v| !v.is_null()) {
+        if self
+            .trainable_token_indices
+            .as_ref()
+            .is_some_and(|v| !v.is_null())
+        {
             return Some("trainable_token_indices is not supported".into());
         }
         if self.r == 0 {
