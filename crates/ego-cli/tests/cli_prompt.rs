@@ -162,3 +162,22 @@ fn bad_samples_fail_with_a_clear_message() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("cannot read sample"));
 }
+
+#[test]
+fn print_template_round_trips_through_template() {
+    let dir = fixture("print");
+    let o = egoactor(&["prompt", "--print-template"]);
+    assert!(o.status.success());
+    std::fs::write(dir.join("copy.jinja"), &o.stdout).unwrap();
+    let a = egoactor(&["prompt", "--sample", path(&dir.join("sample.json"))]);
+    let b = egoactor(&[
+        "prompt",
+        "--sample",
+        path(&dir.join("sample.json")),
+        "--template",
+        path(&dir.join("copy.jinja")),
+    ]);
+    assert!(a.status.success() && b.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    assert_eq!(egoactor(&["prompt"]).status.code(), Some(2)); // --sample is required otherwise
+}

@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use ego_context::{ChatOptions, ImageOptions, Prompt, Sample};
+use ego_context::{ChatOptions, DEFAULT_TEMPLATE, ImageOptions, Prompt, Sample};
 
 /// How `prompt` prints.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -20,8 +20,11 @@ pub enum Format {
 #[derive(clap::Args)]
 pub struct Args {
     /// The EgoActing sample JSON; image paths are relative to its folder.
-    #[arg(long, value_name = "FILE")]
-    sample: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "print_template")]
+    sample: Option<PathBuf>,
+    /// Print the bundled EgoActing template (a starting point for `--template`) and exit.
+    #[arg(long, conflicts_with_all = ["sample", "template"])]
+    print_template: bool,
     /// Output form.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -44,7 +47,11 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let sample = Sample::read(&self.sample)?;
+        let Some(sample_path) = &self.sample else {
+            print!("{DEFAULT_TEMPLATE}");
+            return Ok(());
+        };
+        let sample = Sample::read(sample_path)?;
         let prompt = match &self.template {
             Some(p) => Prompt::from_file(p)?,
             None => Prompt::default(),
