@@ -14,7 +14,7 @@ fn render(c: &mut Criterion) {
         let tris = w.mesh().tris.len();
         let mut r = Renderer::new();
         c.bench_function(&format!("render_640x480_{suite}_{tris}tris"), |b| {
-            b.iter(|| w.render(&mut r))
+            b.iter(|| w.render(&mut r));
         });
     }
 }
@@ -36,10 +36,10 @@ fn step(c: &mut Criterion) {
     });
     let oracle = Oracle::new(&e, OracleConfig::default()).unwrap();
     c.bench_function("oracle_decision_vln", |b| {
-        b.iter(|| oracle.next_actions(&w0))
+        b.iter(|| oracle.next_actions(&w0));
     });
     c.bench_function("generate_episode_vln", |b| {
-        b.iter(|| generate_episode(Suite::Vln, 1, 3).unwrap())
+        b.iter(|| generate_episode(Suite::Vln, 1, 3).unwrap());
     });
 }
 

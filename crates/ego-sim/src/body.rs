@@ -75,9 +75,7 @@ impl FromStr for NoiseMode {
         match s.trim().to_ascii_lowercase().as_str() {
             "off" => Ok(NoiseMode::Off),
             "paper" => Ok(NoiseMode::Paper),
-            _ => Err(Error::Camera(format!(
-                "unknown noise mode `{s}` (expected off or paper)"
-            ))),
+            _ => Err(Error::UnknownNoiseMode(s.to_string())),
         }
     }
 }

@@ -43,6 +43,20 @@ pub enum Error {
         /// What the encoder said.
         message: String,
     },
+    /// An unknown actuation-noise mode name.
+    #[error("unknown noise mode `{0}` (expected off or paper)")]
+    UnknownNoiseMode(String),
+    /// Planner settings the executor rejects.
+    #[error(transparent)]
+    Planner(#[from] ego_runtime::Error),
+    /// An episode whose data cannot be used (e.g. a reference NLA that does not parse).
+    #[error("episode {id}: {message}")]
+    Episode {
+        /// The episode id.
+        id: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A generator that could not build a valid episode.
     #[error("could not generate a {suite} episode for seed {seed}, index {index}")]
     Generate {

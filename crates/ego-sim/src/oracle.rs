@@ -65,12 +65,12 @@ fn height(m: f64) -> Option<Action> {
 impl Oracle {
     /// The oracle of an episode.
     pub fn new(episode: &Episode, config: OracleConfig) -> Result<Oracle> {
-        let planner = Planner::new(config.planner).map_err(|e| Error::Camera(e.to_string()))?;
+        let planner = Planner::new(config.planner)?;
         let reference = if episode.reference_nla.trim().is_empty() {
             Vec::new()
         } else {
-            ego_action::parse(&episode.reference_nla).map_err(|e| Error::Scene {
-                origin: episode.id.clone(),
+            ego_action::parse(&episode.reference_nla).map_err(|e| Error::Episode {
+                id: episode.id.clone(),
                 message: format!("reference_nla: {e}"),
             })?
         };

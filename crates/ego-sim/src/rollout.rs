@@ -72,8 +72,7 @@ pub fn rollout_oracle(
 ) -> Result<Rollout> {
     let mut world = episode.world_from(start.unwrap_or(episode.start), options)?;
     let oracle = Oracle::new(episode, config)?;
-    let planner =
-        Planner::new(config.planner).map_err(|e| crate::error::Error::Camera(e.to_string()))?;
+    let planner = Planner::new(config.planner)?;
     let mut decisions = Vec::new();
     let mut ended = false;
     for _ in 0..max_decisions {

@@ -7,8 +7,26 @@ use std::fmt::Write as _;
 
 use ego_sim::{OracleConfig, Pose, Rng, Suite, WorldOptions, generate_episode, rollout_oracle};
 
+/// `ORACLE_MODE=sequential`, `ORACLE_FACTOR=1.2`, `ORACLE_NOISE=paper` vary the executor.
+fn setup() -> (WorldOptions, OracleConfig) {
+    let var = |k: &str| std::env::var(k).ok();
+    let mut config = OracleConfig::default();
+    if let Some(m) = var("ORACLE_MODE") {
+        config.planner.mode = m.parse().unwrap();
+    }
+    if let Some(f) = var("ORACLE_FACTOR") {
+        config.planner.forward_factor = f.parse().unwrap();
+    }
+    let mut options = WorldOptions::default();
+    if let Some(n) = var("ORACLE_NOISE") {
+        options.noise = n.parse().unwrap();
+    }
+    (options, config)
+}
+
 #[test]
 fn oracle_solves_every_suite() {
+    let (options, config) = setup();
     let n = std::env::var("ORACLE_EPISODES")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -19,14 +37,7 @@ fn oracle_solves_every_suite() {
         let mut ok = 0;
         for i in 0..n {
             let e = generate_episode(suite, 11, i).unwrap();
-            let r = rollout_oracle(
-                &e,
-                None,
-                WorldOptions::default(),
-                OracleConfig::default(),
-                80,
-            )
-            .unwrap();
+            let r = rollout_oracle(&e, None, options, config, 80).unwrap();
             if r.verdict.success {
                 ok += 1;
             } else {
@@ -103,4 +114,28 @@ fn oracle_recovers_mid_episode_after_a_detour() {
         "{:?}\n{:?}",
         r.verdict.failures, r.decisions
     );
+}
+
+#[test]
+#[ignore = "prints oracle decisions for reading: cargo test -p ego-sim --test oracle print -- --ignored --nocapture"]
+fn print_oracle_decisions() {
+    for suite in Suite::ALL {
+        let e = generate_episode(suite, 1, 0).unwrap();
+        let r = rollout_oracle(
+            &e,
+            None,
+            WorldOptions::default(),
+            OracleConfig::default(),
+            80,
+        )
+        .unwrap();
+        println!(
+            "{}: {}\n  ref: {}\n  {}\n  events: {:?}\n",
+            e.id,
+            e.instruction,
+            e.reference_nla,
+            r.decisions.join("\n  "),
+            r.world.events()
+        );
+    }
 }
