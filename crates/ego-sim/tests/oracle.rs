@@ -1,7 +1,7 @@
 //! The oracle reaches the goal and satisfies the success rule on generated
 //! episodes of every suite, from the episode start and from perturbed starts.
 //! `ORACLE_EPISODES=N` runs more episodes per suite.
-#![allow(missing_docs)]
+#![allow(missing_docs, clippy::unwrap_used)] // test helpers unwrap like the tests do
 
 use std::fmt::Write as _;
 
