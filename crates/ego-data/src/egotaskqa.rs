@@ -176,7 +176,7 @@ fn units(config: &EgoTaskQaConfig) -> Result<Vec<(String, Unit)>> {
     let text = crate::files::read_text(&config.intervals)?;
     let all: Intervals = serde_json::from_str(&text).map_err(|source| Error::Json {
         path: config.intervals.clone(),
-        source,
+        cause: source,
     })?;
     let mut out = Vec::new();
     for (video, people) in all {
@@ -394,7 +394,8 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
                 if f >= last_end {
                     return Ok(Some(STOP_TEXT.to_string()));
                 }
-                video.motion(f, f + stride)
+                // A negligible motion is no action: `null`, like an unknown one.
+                Ok(video.motion(f, f + stride)?.filter(|m| !m.is_empty()))
             };
             let recent_frames: Vec<usize> = (0..3)
                 .rev()

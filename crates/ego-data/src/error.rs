@@ -27,22 +27,22 @@ pub enum Error {
         path: PathBuf,
     },
     /// A JSON input does not match its documented format.
-    #[error("invalid JSON ({source}): {}", path.display())]
+    #[error("invalid JSON ({cause}): {}", path.display())]
     Json {
         /// The file.
         path: PathBuf,
         /// What serde said (with line and column).
-        source: serde_json::Error,
+        cause: serde_json::Error,
     },
     /// A file could not be read or written.
-    #[error("cannot {what} ({source}): {}", path.display())]
+    #[error("cannot {what} ({cause}): {}", path.display())]
     Io {
         /// read, write, rename, list…
         what: &'static str,
         /// The file or folder.
         path: PathBuf,
         /// The OS error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The output folder holds a dataset built with other arguments.
     #[error(
@@ -88,7 +88,7 @@ impl Error {
         Self::Io {
             what,
             path: path.into(),
-            source,
+            cause: source,
         }
     }
 

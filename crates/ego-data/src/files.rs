@@ -70,7 +70,7 @@ pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T
     };
     serde_json::from_str(&text).map_err(|source| Error::Json {
         path: path.into(),
-        source,
+        cause: source,
     })
 }
 

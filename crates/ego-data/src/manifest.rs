@@ -94,7 +94,7 @@ impl Manifest {
     pub fn read(dir: &Path) -> Result<Manifest> {
         let path = dir.join("manifest.json");
         let text = crate::files::read_text(&path)?;
-        serde_json::from_str(&text).map_err(|source| Error::Json { path, source })
+        serde_json::from_str(&text).map_err(|cause| Error::Json { path, cause })
     }
 
     /// The manifest as pretty JSON with a final newline.

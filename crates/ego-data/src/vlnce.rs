@@ -258,7 +258,8 @@ fn unit_samples(config: &VlnceConfig, u: &Unit, cx: &mut UnitContext<'_>) -> Res
             recent.push(RecentEntry {
                 image: cx.file_image(&key(f), &images[f], rh)?,
                 t: f as f64,
-                actions: (j < k).then(|| actions[j].clone()),
+                // A pair that cancelled is no action: `null`.
+                actions: (j < k && !actions[j].is_empty()).then(|| actions[j].clone()),
             });
         }
         let mut s = Sample::new(u.instruction.clone(), history, recent)?;

@@ -1,0 +1,181 @@
+//! CLI contract of `egoactor data`: builders write dataset folders, a killed
+//! build resumes to the same bytes, bad inputs name file and line, exports.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_egoactor"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("egoactor-cli-data-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+fn fixture(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../ego-data/tests/data")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+fn ok(o: &Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+fn sim_args(out: &Path) -> Vec<String> {
+    [
+        "data",
+        "sim",
+        "--suite",
+        "hri-single",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--shard-size",
+        "1",
+        "--out",
+    ]
+    .iter()
+    .map(ToString::to_string)
+    .chain([out.display().to_string()])
+    .collect()
+}
+
+#[test]
+fn a_killed_sim_build_resumes_to_the_same_bytes() {
+    let fresh = scratch("fresh");
+    let said = ok(&bin().args(sim_args(&fresh)).output().unwrap());
+    assert!(said.contains("samples in 3 shards"), "{said}");
+
+    let dir = scratch("killed");
+    let mut child = bin().args(sim_args(&dir)).spawn().unwrap();
+    let start = Instant::now();
+    while !dir.join("shard-00000.jsonl").exists() && start.elapsed() < Duration::from_mins(1) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let manifest = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    assert!(
+        manifest.contains("\"complete\": false"),
+        "killed midway: {manifest}"
+    );
+    ok(&bin().args(sim_args(&dir)).output().unwrap());
+    assert_eq!(tree(&dir), tree(&fresh));
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&fresh);
+}
+
+#[test]
+fn poses_build_and_export_from_the_command_line() {
+    let out = scratch("poses");
+    let said = ok(&bin()
+        .args([
+            "data",
+            "poses",
+            "--trajectory",
+            &fixture("poses/turn_then_forward.tum"),
+        ])
+        .args([
+            "--frames",
+            &fixture("poses/frames"),
+            "--annotations",
+            &fixture("poses/annotations.json"),
+        ])
+        .args(["--out", &out.display().to_string()])
+        .output()
+        .unwrap());
+    assert!(said.starts_with("3 samples in 1 shards"), "{said}");
+    let file = out.join("export/swift.jsonl");
+    let said = ok(&bin()
+        .args([
+            "data",
+            "export",
+            "--format",
+            "ms-swift",
+            "--in",
+            &out.display().to_string(),
+        ])
+        .args(["--out", &file.display().to_string(), "--turn-factor", "2"])
+        .output()
+        .unwrap());
+    assert!(said.starts_with("4 records from 3 samples"), "{said}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap().lines().count(), 4);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn malformed_inputs_name_file_and_line() {
+    let out = scratch("bad");
+    let o = bin()
+        .args([
+            "data",
+            "poses",
+            "--trajectory",
+            &fixture("poses/seven_numbers.tum"),
+        ])
+        .args([
+            "--frames",
+            &fixture("poses/frames"),
+            "--annotations",
+            &fixture("poses/annotations.json"),
+        ])
+        .args(["--out", &out.display().to_string()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.trim_end().ends_with("seven_numbers.tum:6"), "{err}");
+    let o = bin()
+        .args([
+            "data",
+            "egotaskqa",
+            "--intervals",
+            &fixture("egotaskqa/end_before_start.json"),
+        ])
+        .args([
+            "--frames",
+            &fixture("egotaskqa"),
+            "--out",
+            &out.display().to_string(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("before its start 120 at line 16"), "{err}");
+    let o = bin()
+        .args([
+            "data", "export", "--format", "axolotl", "--in", "x", "--out", "y",
+        ])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown export format `axolotl`"));
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,0 +1,153 @@
+//! Exporters: LLaMA-Factory, ms-swift and Qwen-VL records of a built dataset.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::data;
+use ego_data::{Balance, ExportFormat, NoProgress, PosesConfig, build_poses, export};
+use serde_json::Value;
+
+/// The poses fixture built into `root/ds` (3 samples: turn, move, pick up).
+fn dataset(root: &std::path::Path) -> std::path::PathBuf {
+    let dir = root.join("ds");
+    let c = PosesConfig::new(
+        data("poses/turn_then_forward.tum"),
+        data("poses/frames"),
+        data("poses/annotations.json"),
+    );
+    build_poses(&dir, &c, &NoProgress).unwrap();
+    dir
+}
+
+fn read(p: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn llamafactory_sharegpt_with_dataset_info() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path().canonicalize().unwrap();
+    let ds = dataset(&root);
+    let out = root.join("egoacting.json");
+    let s = export(&ds, &out, ExportFormat::LlamaFactory, &Balance::default()).unwrap();
+    assert_eq!((s.samples, s.records), (3, 3));
+    let v = read(&out);
+    let recs = v.as_array().unwrap();
+    let last = &recs[2];
+    assert_eq!(
+        last["images"],
+        serde_json::json!([
+            "ds/images/turn_then_forward/0000-480.jpg",
+            "ds/images/turn_then_forward/0015-480.jpg",
+            "ds/images/turn_then_forward/0030-480.jpg"
+        ])
+    );
+    let user = last["messages"][0]["content"].as_str().unwrap();
+    assert_eq!(last["messages"][0]["role"], "user");
+    assert_eq!(user.matches("<image>").count(), 3);
+    assert!(
+        user.contains("Your task is:\nTurn left and walk to the red chair, then pick up the cup\n")
+    );
+    assert!(
+        user.ends_with(
+            "Recent Observations:\n<image>\nNext action:\nTurn left 30.0 degrees\n\n<image>\nNext action:\nMove forward 1.00 meters\n\n<image>\nNext action:"
+        ),
+        "{user}"
+    );
+    assert!(user.ends_with("<image>\nNext action:"), "{user}");
+    assert_eq!(
+        last["messages"][1],
+        serde_json::json!({"role": "assistant", "content": "Pick up the cup"})
+    );
+    let info = read(&root.join("dataset_info.json"));
+    assert_eq!(info["egoacting"]["file_name"], "egoacting.json");
+    assert_eq!(info["egoacting"]["formatting"], "sharegpt");
+    assert_eq!(info["egoacting"]["columns"]["images"], "images");
+    assert_eq!(info["egoacting"]["tags"]["assistant_tag"], "assistant");
+}
+
+#[test]
+fn ms_swift_jsonl_has_absolute_paths_and_balancing_oversamples() {
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let out = root.path().join("swift/train.jsonl");
+    let balance = Balance {
+        turn_factor: 2.0,
+        nla_factor: 3.0,
+    };
+    let s = export(&ds, &out, ExportFormat::MsSwift, &balance).unwrap();
+    // turn ×2, move ×1, pick up ×3
+    assert_eq!((s.samples, s.records), (3, 6));
+    let lines: Vec<Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let targets: Vec<_> = lines
+        .iter()
+        .map(|l| l["messages"][1]["content"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        targets,
+        [
+            "Turn left 30.0 degrees",
+            "Turn left 30.0 degrees",
+            "Move forward 1.00 meters",
+            "Pick up the cup",
+            "Pick up the cup",
+            "Pick up the cup"
+        ]
+    );
+    for l in &lines {
+        for p in l["images"].as_array().unwrap() {
+            let p = std::path::Path::new(p.as_str().unwrap());
+            assert!(p.is_absolute() && p.is_file(), "{}", p.display());
+        }
+    }
+}
+
+#[test]
+fn qwen_vl_conversations() {
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let out = root.path().join("qwen.json");
+    export(&ds, &out, ExportFormat::QwenVl, &Balance::default()).unwrap();
+    let v = read(&out);
+    let r = &v[1];
+    assert_eq!(r["image"].as_array().unwrap().len(), 2);
+    assert_eq!(r["conversations"][0]["from"], "human");
+    assert_eq!(
+        r["conversations"][0]["value"]
+            .as_str()
+            .unwrap()
+            .matches("<image>")
+            .count(),
+        2
+    );
+    assert_eq!(
+        r["conversations"][1],
+        serde_json::json!({"from": "gpt", "value": "Move forward 1.00 meters"})
+    );
+}
+
+#[test]
+fn an_image_count_mismatch_names_shard_and_line() {
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    // an instruction that itself holds the placeholder breaks the count
+    let shard = ds.join("shard-00000.jsonl");
+    let text = std::fs::read_to_string(&shard).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let bad = lines[1].replace("the red chair", "the <image> chair");
+    std::fs::write(&shard, format!("{}\n{bad}\n{}\n", lines[0], lines[2])).unwrap();
+    let e = export(
+        &ds,
+        &root.path().join("x.json"),
+        ExportFormat::QwenVl,
+        &Balance::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("3 <image> marks for 2 images"), "{e}");
+    assert!(e.ends_with("shard-00000.jsonl:2"), "{e}");
+}

@@ -1,0 +1,150 @@
+//! The camera-pose source on the fixture trajectory: a 30 degree left turn in
+//! place for 1.5 s, then 1 m straight ahead for 1.5 s, at 10 Hz.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::fmt::Write as _;
+
+use common::{data, shard, tree};
+use ego_action::Thresholds;
+use ego_data::{
+    MotionFrame, NoProgress, PoseFormat, PosesConfig, build_poses, decisions, read_trajectory,
+};
+
+fn config() -> PosesConfig {
+    PosesConfig::new(
+        data("poses/turn_then_forward.tum"),
+        data("poses/frames"),
+        data("poses/annotations.json"),
+    )
+}
+
+const INSTRUCTION: &str = "Turn left and walk to the red chair, then pick up the cup";
+
+#[test]
+fn turn_then_forward_gives_the_exact_samples() {
+    let out = tempfile::tempdir().unwrap();
+    let m = build_poses(out.path(), &config(), &NoProgress).unwrap();
+    assert!(m.complete);
+    assert_eq!(m.samples, 3);
+    let i = INSTRUCTION;
+    let img = |f: &str| format!("images/turn_then_forward/{f}-480.jpg");
+    let expected = [
+        format!(
+            r#"{{"instruction":"{i}","history":[],"recent":[{{"image":"{}","t":0.0,"actions":null}}],"target":"Turn left 30.0 degrees","meta":{{"frame":"0000.jpg","source":"poses","step":0,"video":"turn_then_forward"}}}}"#,
+            img("0000")
+        ),
+        format!(
+            r#"{{"instruction":"{i}","history":[],"recent":[{{"image":"{}","t":0.0,"actions":"Turn left 30.0 degrees"}},{{"image":"{}","t":1.5,"actions":null}}],"target":"Move forward 1.00 meters","meta":{{"frame":"0015.jpg","source":"poses","step":1,"video":"turn_then_forward"}}}}"#,
+            img("0000"),
+            img("0015")
+        ),
+        format!(
+            r#"{{"instruction":"{i}","history":[],"recent":[{{"image":"{}","t":0.0,"actions":"Turn left 30.0 degrees"}},{{"image":"{}","t":1.5,"actions":"Move forward 1.00 meters"}},{{"image":"{}","t":3.0,"actions":null}}],"target":"Pick up the cup","meta":{{"frame":"0030.jpg","source":"poses","step":2,"video":"turn_then_forward"}}}}"#,
+            img("0000"),
+            img("0015"),
+            img("0030")
+        ),
+    ];
+    assert_eq!(shard(out.path()), expected);
+    // images at the recent resolution: 32x24 frames become 640x480 JPEGs
+    let jpeg = std::fs::read(out.path().join(img("0015"))).unwrap();
+    let decoded = image::load_from_memory(&jpeg).unwrap();
+    assert_eq!((decoded.width(), decoded.height()), (640, 480));
+    assert_eq!(m.counts.get("turn"), Some(&1));
+    assert_eq!(m.counts.get("manipulation"), Some(&1));
+}
+
+#[test]
+fn kitti_and_gravity_frames_read_the_same_motion() {
+    let poses = read_trajectory(
+        &data("poses/turn_then_forward.kitti"),
+        PoseFormat::Kitti { fps: 10.0 },
+    )
+    .unwrap();
+    for frame in [MotionFrame::Camera, MotionFrame::Gravity] {
+        let (frames, actions, still) = decisions(&poses, 1.5, frame, &Thresholds::default());
+        assert_eq!(frames, [0, 15, 30]);
+        assert_eq!(
+            actions,
+            ["Turn left 30.0 degrees", "Move forward 1.00 meters"]
+        );
+        assert_eq!(still, 0);
+    }
+    // auto-detected from the 12 numbers a line
+    let mut c = config();
+    c.trajectory = data("poses/turn_then_forward.kitti");
+    c.frame = MotionFrame::Gravity;
+    let out = tempfile::tempdir().unwrap();
+    assert_eq!(build_poses(out.path(), &c, &NoProgress).unwrap().samples, 3);
+}
+
+#[test]
+fn a_still_interval_extends_to_the_next_key() {
+    // a 3 degree turn per interval passes the 5 degree threshold only after two
+    let mut text = String::new();
+    for i in 0..=30 {
+        let yaw = (2.0f64 * f64::from(i) / 10.0).to_radians() / 2.0;
+        let t = f64::from(i) / 10.0;
+        writeln!(text, "{t} 0 0 0 0 {} 0 {}", -yaw.sin(), yaw.cos()).unwrap();
+    }
+    let poses =
+        ego_data::parse_trajectory(&text, std::path::Path::new("t.tum"), PoseFormat::Tum).unwrap();
+    let (frames, actions, still) =
+        decisions(&poses, 1.5, MotionFrame::Camera, &Thresholds::default());
+    assert_eq!((frames, still), (vec![0, 30], 1));
+    assert_eq!(actions, ["Turn left 6.0 degrees"]);
+}
+
+#[test]
+fn a_pose_line_with_seven_numbers_names_file_and_line() {
+    let mut c = config();
+    c.trajectory = data("poses/seven_numbers.tum");
+    let out = tempfile::tempdir().unwrap();
+    let e = build_poses(out.path(), &c, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("8 numbers") && e.contains("found 7"), "{e}");
+    assert!(e.ends_with("seven_numbers.tum:6"), "{e}");
+}
+
+#[test]
+fn a_missing_frame_names_the_pose_line() {
+    let frames = tempfile::tempdir().unwrap();
+    for i in 0..30 {
+        let name = format!("{i:04}.jpg");
+        std::fs::copy(data("poses/frames").join(&name), frames.path().join(&name)).unwrap();
+    }
+    let mut c = config();
+    c.frames = frames.path().to_path_buf();
+    let out = tempfile::tempdir().unwrap();
+    let e = build_poses(out.path(), &c, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    // pose 31 is on line 32 (after the comment line)
+    assert!(
+        e.contains("no frame for this pose") && e.contains("30 images for 31 poses"),
+        "{e}"
+    );
+    assert!(e.ends_with("turn_then_forward.tum:32"), "{e}");
+}
+
+#[test]
+fn a_rerun_writes_the_same_bytes() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    build_poses(a.path(), &config(), &NoProgress).unwrap();
+    build_poses(b.path(), &config(), &NoProgress).unwrap();
+    let before = tree(a.path());
+    assert_eq!(before, tree(b.path()));
+    build_poses(a.path(), &config(), &NoProgress).unwrap();
+    assert_eq!(before, tree(a.path()));
+    // other arguments into the same folder are refused
+    let mut c = config();
+    c.interval = 1.0;
+    let e = build_poses(a.path(), &c, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("other arguments"), "{e}");
+}
