@@ -38,6 +38,10 @@ enum Command {
     /// Build EgoActing training datasets and export them for trainers.
     #[command(subcommand)]
     Data(cmd::data::Args),
+    /// Answer one chat request or sample with the native Qwen3-VL engine.
+    Generate(cmd::generate::Args),
+    /// Serve the native Qwen3-VL engine over an OpenAI-compatible HTTP API.
+    Serve(cmd::serve::Args),
 }
 
 /// An error that the CLI reports with a specific exit code.
@@ -77,6 +81,8 @@ fn main() -> ExitCode {
         Command::Sim(a) => a.run(),
         Command::Plan(a) => a.run(),
         Command::Data(a) => a.run(),
+        Command::Generate(a) => a.run(),
+        Command::Serve(a) => a.run(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -290,6 +290,13 @@ impl Engine {
         })
     }
 
+    /// Renames the model as reported to clients.
+    #[must_use]
+    pub fn with_name(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
     /// The name reported to clients.
     pub fn name(&self) -> &str {
         &self.name

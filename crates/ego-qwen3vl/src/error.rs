@@ -67,6 +67,9 @@ pub enum Error {
     /// The request is malformed (message layout, options, sizes).
     #[error("bad request: {0}")]
     Request(String),
+    /// An EgoActing sample could not be rendered (template, unreadable image).
+    #[error(transparent)]
+    Context(#[from] ego_context::Error),
     /// A tensor operation failed.
     #[error("tensor: {0}")]
     Candle(#[from] candle_core::Error),

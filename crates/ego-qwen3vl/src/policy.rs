@@ -7,6 +7,7 @@ use ego_context::{ImageOptions, Part, Prompt, Sample};
 use ego_policy::{Decision, Policy};
 
 use crate::engine::{Engine, GenerateOptions};
+use crate::error::{Error, Result};
 use crate::messages::{Content, Message};
 
 /// A [`Policy`] that renders the sample with the EgoActing prompt into one user message
@@ -52,20 +53,10 @@ impl NativePolicy {
 
     /// The sample as engine messages.
     pub fn messages(&self, sample: &Sample) -> ego_policy::Result<Vec<Message>> {
-        let parts = self.prompt.render_parts(sample, &self.images)?;
-        let mut content = Vec::with_capacity(parts.len());
-        for p in parts {
-            match p {
-                Part::Text(t) => content.push(Content::Text(t)),
-                Part::Image { image, slot, index } => {
-                    let img = image::load_from_memory(image.jpeg()).map_err(|e| {
-                        self.failure(format!("cannot decode the {slot:?} image {index}: {e}"))
-                    })?;
-                    content.push(Content::Image(Arc::new(img.to_rgb8())));
-                }
-            }
-        }
-        Ok(vec![Message::parts("user", content)])
+        sample_messages(sample, &self.prompt, &self.images).map_err(|e| match e {
+            Error::Context(c) => ego_policy::Error::Context(c),
+            other => self.failure(other.to_string()),
+        })
     }
 
     fn failure(&self, message: String) -> ego_policy::Error {
@@ -76,6 +67,33 @@ impl NativePolicy {
             message,
         }
     }
+}
+
+/// An EgoActing sample as one user message for the engine: the prompt's text and image
+/// parts in order, images at their slots' resolutions (decoded from the JPEGs that
+/// ego-context prepares, as a server would receive them).
+pub fn sample_messages(
+    sample: &Sample,
+    prompt: &Prompt,
+    images: &ImageOptions,
+) -> Result<Vec<Message>> {
+    let parts = prompt.render_parts(sample, images)?;
+    let mut content = Vec::with_capacity(parts.len());
+    let mut n = 0;
+    for p in parts {
+        match p {
+            Part::Text(t) => content.push(Content::Text(t)),
+            Part::Image { image, .. } => {
+                let img = image::load_from_memory(image.jpeg()).map_err(|e| Error::Image {
+                    index: n,
+                    message: format!("cannot decode: {e}"),
+                })?;
+                content.push(Content::Image(Arc::new(img.to_rgb8())));
+                n += 1;
+            }
+        }
+    }
+    Ok(vec![Message::parts("user", content)])
 }
 
 impl Policy for NativePolicy {

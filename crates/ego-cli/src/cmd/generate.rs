@@ -1,0 +1,114 @@
+//! `egoactor generate`: run the native Qwen3-VL engine on one request.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use ego_context::{ImageOptions, Prompt, Sample};
+use ego_qwen3vl::{Device, Engine, GenerateOptions, LoadOptions, Message};
+
+/// Loads a Hugging Face Qwen3-VL checkpoint (and a PEFT low-rank adapter) and answers one
+/// chat request or EgoActing sample in-process; prints the text, or with `--json`
+/// `{"tokens", "text", "prompt_tokens", "image_tokens", "first_token_top", "finish_reason",
+/// "timings"}`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The checkpoint folder (config.json, safetensors, tokenizer.json, chat template,
+    /// `preprocessor_config.json`).
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: PathBuf,
+    /// A PEFT low-rank adapter folder, merged into the weights at load time.
+    #[arg(long, value_name = "DIR")]
+    pub lora: Option<PathBuf>,
+    /// An OpenAI chat request body, or `{"messages": [...]}`; image paths are relative to
+    /// its folder.
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with = "sample",
+        required_unless_present = "sample"
+    )]
+    pub messages: Option<PathBuf>,
+    /// An EgoActing sample JSON, rendered with the bundled prompt.
+    #[arg(long, value_name = "FILE")]
+    pub sample: Option<PathBuf>,
+    /// Most tokens to generate.
+    #[arg(long, default_value_t = 128)]
+    pub max_new_tokens: usize,
+    /// Sampling temperature; 0 is greedy.
+    #[arg(long, default_value_t = 0.2)]
+    pub temperature: f64,
+    /// Nucleus mass.
+    #[arg(long, default_value_t = 1.0)]
+    pub top_p: f64,
+    /// Candidates kept (0: all).
+    #[arg(long, default_value_t = 0)]
+    pub top_k: usize,
+    /// Sampler seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Run on the CPU even when built with CUDA.
+    #[arg(long)]
+    pub cpu: bool,
+}
+
+/// The device a command runs on: CUDA 0 when built with `cuda` and present, else CPU.
+pub fn device(cpu: bool) -> anyhow::Result<Device> {
+    if cpu {
+        return Ok(Device::Cpu);
+    }
+    Device::cuda_if_available(0).context("cannot open the CUDA device")
+}
+
+/// Loads the engine for `model_dir` with `lora`.
+pub fn load(model_dir: &Path, lora: Option<&Path>, cpu: bool) -> anyhow::Result<Engine> {
+    let options = LoadOptions {
+        lora: lora.map(Path::to_path_buf),
+        device: device(cpu)?,
+        ..LoadOptions::default()
+    };
+    Engine::load(model_dir, &options).with_context(|| format!("loading {}", model_dir.display()))
+}
+
+fn read_messages(path: &Path) -> anyhow::Result<Vec<Message>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let body: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    Ok(ego_qwen3vl::messages_from_openai(&body, path.parent())?)
+}
+
+impl Args {
+    /// Runs the command.
+    pub fn run(self) -> anyhow::Result<()> {
+        let messages = match (&self.messages, &self.sample) {
+            (Some(m), _) => read_messages(m)?,
+            (None, Some(s)) => {
+                let sample = Sample::read(s).with_context(|| format!("reading {}", s.display()))?;
+                ego_qwen3vl::sample_messages(&sample, &Prompt::default(), &ImageOptions::default())?
+            }
+            (None, None) => anyhow::bail!("give --messages or --sample"),
+        };
+        let mut engine = load(&self.model_dir, self.lora.as_deref(), self.cpu)?;
+        let options = GenerateOptions {
+            max_new_tokens: self.max_new_tokens,
+            temperature: self.temperature,
+            top_p: self.top_p,
+            top_k: self.top_k,
+            seed: self.seed,
+            stop_at_eos: true,
+        };
+        let g = engine.generate(&messages, &options)?;
+        let mut out = std::io::stdout().lock();
+        if self.json {
+            serde_json::to_writer(&mut out, &g)?;
+            writeln!(out)?;
+        } else {
+            writeln!(out, "{}", g.text)?;
+        }
+        Ok(())
+    }
+}

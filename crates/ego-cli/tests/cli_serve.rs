@@ -1,0 +1,154 @@
+//! `egoactor serve` on the tiny Qwen3-VL fixture, driven by ego-policy's `HttpPolicy`
+//! (the HTTP backend against a real server), plus its 4xx answers.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+
+use ego_context::{EpisodeMemory, Sample};
+use ego_policy::{HttpConfig, HttpPolicy, Policy};
+use ego_qwen3vl::{Engine, GenerateOptions, LoadOptions, NativePolicy};
+
+fn fixture() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../ego-qwen3vl/tests/data/tiny")
+}
+
+struct Server {
+    child: Child,
+    url: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start(extra: &[&str]) -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_egoactor"))
+        .args(["serve", "--model-dir"])
+        .arg(fixture())
+        .args(["--addr", "127.0.0.1:0"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let url = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap()
+        .to_string();
+    Server { child, url }
+}
+
+/// A raw HTTP/1.1 exchange: (status, body).
+fn raw(url: &str, request: &str) -> (u16, String) {
+    let host = url.trim_start_matches("http://").split('/').next().unwrap();
+    let mut s = TcpStream::connect(host).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    let status = out.split(' ').nth(1).unwrap().parse().unwrap();
+    let body = out.split("\r\n\r\n").nth(1).unwrap_or("").to_string();
+    (status, body)
+}
+
+fn sample() -> Sample {
+    let mut m = EpisodeMemory::new("Walk to the red door and say hi");
+    for k in 0..3u32 {
+        m.push_frame(
+            f64::from(k) * 1.5,
+            image::RgbImage::from_fn(640, 480, |x, y| {
+                image::Rgb([(x / 3 + k * 20) as u8, (y / 2) as u8, ((x + y) / 5) as u8])
+            }),
+        )
+        .unwrap();
+        if k < 2 {
+            m.record_action_text("Move forward 0.30 meters").unwrap();
+        }
+    }
+    m.sample().unwrap()
+}
+
+#[test]
+fn http_policy_gets_the_native_answer_from_serve() {
+    let server = start(&["--name", "tiny-egoactor"]);
+    let config = HttpConfig {
+        temperature: 0.0,
+        max_tokens: 6,
+        ..HttpConfig::new(server.url.clone(), "tiny-egoactor")
+    };
+    let mut http = HttpPolicy::new(config).unwrap();
+    let s = sample();
+    let over_http = http.decide(&s).unwrap();
+
+    let engine = Engine::load(&fixture(), &LoadOptions::default()).unwrap();
+    let options = GenerateOptions {
+        temperature: 0.0,
+        max_new_tokens: 6,
+        ..GenerateOptions::default()
+    };
+    let mut native = NativePolicy::new(engine, options);
+    let in_process = native.decide(&s).unwrap();
+    assert_eq!(over_http.model, "tiny-egoactor");
+    assert_eq!(over_http.raw, in_process.raw);
+    assert!(!over_http.raw.is_empty());
+}
+
+#[test]
+fn serve_lists_the_model_and_answers_bad_requests_with_4xx() {
+    let server = start(&["--max-request-bytes", "2000"]);
+    let (status, body) = raw(
+        &server.url,
+        "GET /v1/models HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
+    );
+    assert_eq!(status, 200);
+    let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(v["data"][0]["id"], "tiny");
+
+    let post = |body: &str| {
+        raw(
+            &server.url,
+            &format!(
+                "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+                body.len()
+            ),
+        )
+    };
+    let (status, body) = post("{not json");
+    assert_eq!(status, 400, "{body}");
+    assert!(body.contains("not JSON"));
+    let (status, _) = post(r#"{"messages": "hi"}"#);
+    assert_eq!(status, 400);
+    let (status, body) =
+        post(r#"{"messages": [{"role": "user", "content": "hi"}], "stream": true}"#);
+    assert_eq!(status, 400);
+    assert!(body.contains("streaming"));
+    let (status, _) = post(
+        r#"{"messages": [{"role": "user", "content": [{"type": "image_url", "image_url": {"url": "data:image/png;base64,AAAA"}}]}]}"#,
+    );
+    assert_eq!(status, 400);
+    let (status, _) = post(&format!(
+        r#"{{"messages": [], "pad": "{}"}}"#,
+        "x".repeat(3000)
+    ));
+    assert_eq!(status, 413);
+    let (status, body) = post(
+        r#"{"messages": [{"role": "user", "content": "Say hi"}], "max_tokens": 3, "temperature": 0}"#,
+    );
+    assert_eq!(status, 200, "{body}");
+    let v: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert!(v["usage"]["completion_tokens"].as_u64().unwrap() <= 3);
+    let (status, _) = raw(
+        &server.url,
+        "GET /v1/nope HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
+    );
+    assert_eq!(status, 404);
+}
