@@ -260,7 +260,7 @@ impl World {
 
     /// Heights (of an object's base) the hands reach at the current body height.
     pub fn reach_band(&self) -> (f64, f64) {
-        (0.5 + self.pose.height, 1.5 + self.pose.height)
+        (0.4 + self.pose.height, 1.5 + self.pose.height)
     }
 
     fn place(&mut self, text: &str, lower: &str) -> Event {
@@ -767,7 +767,9 @@ impl World {
                 let o = &sc.walls[d.wall].openings[d.opening];
                 let (cx, cy, _) =
                     crate::collide::wall_frame(sc, d.wall, o.offset, o.offset + o.width);
-                [cx, cy, 1.0]
+                // The panel at eye level (or its top, under a low lintel).
+                let eye = self.options.body.camera_height + self.pose.height;
+                [cx, cy, eye.min(o.height - 0.05)]
             }
             Target::Chair(i) => [sc.chairs[i].position[0], sc.chairs[i].position[1], 0.5],
             Target::Bed(i) => {
