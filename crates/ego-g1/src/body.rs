@@ -1,0 +1,340 @@
+//! The G1 body: velocity segments as finite-duration SetVelocity requests,
+//! re-sent in short slices; StopMove at the end of a plan; Damp as the
+//! emergency stop; disarmed until enabled; a stale state or failed RPC stops
+//! motion and is returned.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use ego_runtime::{Body, CommandOutcome, Odometry, Segment, StopCause, StopHandle};
+use serde::{Deserialize, Serialize};
+
+use crate::api::{FSM_DAMP, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
+use crate::clock::Clock;
+use crate::error::{Error, Result};
+use crate::head::Head;
+use crate::rpc::{Rpc, call_ok};
+
+/// Body settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BodyConfig {
+    /// The loco service name (`sport` in unitree_sdk2; `loco` in some Python versions).
+    pub service: String,
+    /// Longest time one SetVelocity request covers, seconds (default 0.1).
+    pub slice_s: f64,
+    /// The duration sent is the slice plus this margin: if the driver dies,
+    /// the robot stops on its own this long after the last slice (default 0.2 s).
+    pub deadman_margin_s: f64,
+    /// How long to wait for a reply, seconds (default 0.25).
+    pub rpc_timeout_s: f64,
+    /// A good reply older than this is refreshed (an FSM read) before the next
+    /// slice; no answer then is a stale state, seconds (default 0.5).
+    pub state_max_age_s: f64,
+    /// How often the FSM mode is read while walking, seconds (default 1.0).
+    pub fsm_check_s: f64,
+    /// FSM ids in which the robot walks (default 500, 501, 801).
+    pub walking_fsm: Vec<i64>,
+    /// How often the stop flag is checked while a slice runs, seconds (default 0.01).
+    pub poll_s: f64,
+}
+
+impl Default for BodyConfig {
+    fn default() -> BodyConfig {
+        BodyConfig {
+            service: crate::api::SPORT_SERVICE.to_string(),
+            slice_s: 0.1,
+            deadman_margin_s: 0.2,
+            rpc_timeout_s: 0.25,
+            state_max_age_s: 0.5,
+            fsm_check_s: 1.0,
+            walking_fsm: vec![FSM_START, 501, 801],
+            poll_s: 0.01,
+        }
+    }
+}
+
+impl BodyConfig {
+    fn validate(&self) -> Result<()> {
+        for (field, v) in [
+            ("slice_s", self.slice_s),
+            ("deadman_margin_s", self.deadman_margin_s),
+            ("rpc_timeout_s", self.rpc_timeout_s),
+            ("state_max_age_s", self.state_max_age_s),
+            ("fsm_check_s", self.fsm_check_s),
+            ("poll_s", self.poll_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Config {
+                    field,
+                    message: format!("must be finite and > 0, got {v}"),
+                });
+            }
+        }
+        if self.slice_s + self.deadman_margin_s > 2.0 {
+            return Err(Error::Config {
+                field: "slice_s + deadman_margin_s",
+                message: "the robot's own deadman must stay under 2 s".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The G1 walking body.
+pub struct G1Body {
+    rpc: Arc<dyn Rpc>,
+    clock: Arc<dyn Clock>,
+    head: Box<dyn Head>,
+    loco: Loco,
+    config: BodyConfig,
+    armed: Arc<AtomicBool>,
+    handle: StopHandle,
+    odo: Odometry,
+    last_good: Option<f64>,
+    last_fsm_check: Option<f64>,
+    warned_height: bool,
+}
+
+impl G1Body {
+    /// A disarmed body. Raising its stop handle sends StopMove at once from the
+    /// raising thread's side (without waiting for the executor).
+    pub fn new(
+        rpc: Arc<dyn Rpc>,
+        clock: Arc<dyn Clock>,
+        head: Box<dyn Head>,
+        config: BodyConfig,
+    ) -> Result<G1Body> {
+        config.validate()?;
+        let loco = Loco::new(&config.service);
+        let armed = Arc::new(AtomicBool::new(false));
+        let handle = {
+            let (rpc, loco, armed) = (Arc::clone(&rpc), loco.clone(), Arc::clone(&armed));
+            StopHandle::with_callback(Arc::new(move || {
+                if armed.load(Ordering::SeqCst) {
+                    // Never blocks: the write happens on its own thread.
+                    let (rpc, req) = (Arc::clone(&rpc), loco.stop_move());
+                    std::thread::spawn(move || {
+                        if let Err(e) = rpc.send(&req) {
+                            tracing::warn!(%e, "stop handle: StopMove not sent");
+                        }
+                    });
+                }
+            }))
+        };
+        Ok(G1Body {
+            rpc,
+            clock,
+            head,
+            loco,
+            config,
+            armed,
+            handle,
+            odo: Odometry::default(),
+            last_good: None,
+            last_fsm_check: None,
+            warned_height: false,
+        })
+    }
+
+    /// Whether motion commands are accepted.
+    pub fn is_armed(&self) -> bool {
+        self.armed.load(Ordering::SeqCst)
+    }
+
+    /// Arms the body after checking that the robot answers and is in a
+    /// walking FSM mode (start it with the remote, or [`G1Body::start_walking`]).
+    pub fn enable(&mut self) -> Result<()> {
+        let fsm = self.read_fsm()?;
+        self.armed.store(true, Ordering::SeqCst);
+        tracing::info!(fsm, "G1 body enabled");
+        Ok(())
+    }
+
+    /// Disarms: StopMove, then no motion until [`G1Body::enable`].
+    pub fn disarm(&mut self) -> Result<()> {
+        let was = self.armed.swap(false, Ordering::SeqCst);
+        if was {
+            self.call(&self.loco.stop_move())?;
+        }
+        Ok(())
+    }
+
+    /// The unitree_sdk2 start sequence: damp, stand up, start (FSM 1, 4, 500).
+    /// The robot must hang on its gantry or stand on the floor with someone at
+    /// the remote.
+    pub fn start_walking(&mut self) -> Result<()> {
+        for fsm in [FSM_DAMP, FSM_STAND_UP, FSM_START] {
+            self.call(&self.loco.set_fsm(fsm))?;
+        }
+        Ok(())
+    }
+
+    /// The emergency stop: Damp (FSM 1), then disarmed. The robot goes limp
+    /// under damping; it falls unless held.
+    pub fn emergency_stop(&mut self) -> Result<()> {
+        self.armed.store(false, Ordering::SeqCst);
+        self.call(&self.loco.damp()).map(|_| ())
+    }
+
+    fn call(&mut self, req: &RpcRequest) -> Result<crate::rpc::Reply> {
+        let reply = call_ok(self.rpc.as_ref(), req, self.config.rpc_timeout_s)?;
+        self.last_good = Some(self.clock.now());
+        Ok(reply)
+    }
+
+    fn read_fsm(&mut self) -> Result<i64> {
+        let req = self.loco.get_fsm();
+        let reply = self.call(&req)?;
+        self.last_fsm_check = Some(self.clock.now());
+        let fsm = serde_json::from_str::<serde_json::Value>(&reply.data)
+            .ok()
+            .and_then(|v| v.get("data").and_then(serde_json::Value::as_i64))
+            .ok_or_else(|| Error::BadReply {
+                service: req.service.clone(),
+                api_id: req.api_id,
+                data: reply.data.clone(),
+                message: "expected {\"data\": <fsm id>}".into(),
+            })?;
+        if !self.config.walking_fsm.contains(&fsm) {
+            return Err(Error::NotWalking {
+                fsm_id: fsm,
+                expected: self.config.walking_fsm.clone(),
+            });
+        }
+        Ok(fsm)
+    }
+
+    /// Checks the state before a slice: an FSM read when due, and a good
+    /// reply younger than `state_max_age_s`.
+    fn check_state(&mut self) -> Result<()> {
+        let now = self.clock.now();
+        let age = self.last_good.map_or(f64::INFINITY, |t| now - t);
+        let due = self
+            .last_fsm_check
+            .is_none_or(|t| now - t >= self.config.fsm_check_s);
+        if !due && age <= self.config.state_max_age_s {
+            return Ok(());
+        }
+        // Old state (after an idle decision, say) is refreshed before moving;
+        // a robot that does not answer then is stale.
+        match self.read_fsm() {
+            Err(Error::Timeout { .. }) if age > self.config.state_max_age_s => {
+                Err(Error::StaleState {
+                    age_s: self
+                        .last_good
+                        .map_or(f64::INFINITY, |t| self.clock.now() - t),
+                    limit_s: self.config.state_max_age_s,
+                })
+            }
+            other => other.map(|_| ()),
+        }
+    }
+
+    /// Best effort StopMove after a failure; the failure is what is returned.
+    fn halt_after(&mut self, e: Error) -> Error {
+        if let Err(stop) = self.rpc.send(&self.loco.stop_move()) {
+            tracing::warn!(%stop, "StopMove after a failure was not sent");
+        }
+        e
+    }
+
+    fn integrate(&mut self, s: &Segment, dt: f64) {
+        let (c, sn) = (self.odo.yaw.cos(), self.odo.yaw.sin());
+        self.odo.x += (s.vx * c - s.vy * sn) * dt;
+        self.odo.y += (s.vx * sn + s.vy * c) * dt;
+        self.odo.yaw += s.wz * dt;
+    }
+
+    fn run(&mut self, s: &Segment) -> Result<CommandOutcome> {
+        if !self.is_armed() {
+            return Err(Error::Disarmed);
+        }
+        let mut out = CommandOutcome::default();
+        if s.pitch_rate != 0.0 {
+            self.head.pitch_for(s.pitch_rate, s.duration)?;
+        }
+        if s.vz != 0.0 && !self.warned_height {
+            // SetStandHeight (7104) takes an absolute height in undocumented units.
+            tracing::warn!("Rise/Lower are not sent to the G1 (SetStandHeight units unknown)");
+            self.warned_height = true;
+        }
+        let walking = s.vx != 0.0 || s.vy != 0.0 || s.wz != 0.0;
+        let mut remaining = s.duration.max(0.0);
+        while remaining > 1e-9 {
+            if self.handle.is_raised() {
+                out.preempted = true;
+                return Ok(out);
+            }
+            let dt = remaining.min(self.config.slice_s);
+            let t0 = self.clock.now();
+            if walking {
+                if let Err(e) = self.check_state() {
+                    return Err(self.halt_after(e));
+                }
+                let req =
+                    self.loco
+                        .set_velocity(s.vx, s.vy, s.wz, dt + self.config.deadman_margin_s);
+                if let Err(e) = self.call(&req) {
+                    return Err(self.halt_after(e));
+                }
+            }
+            loop {
+                let left = t0 + dt - self.clock.now();
+                if left <= 1e-9 {
+                    break;
+                }
+                if self.handle.is_raised() {
+                    let done = (self.clock.now() - t0).clamp(0.0, dt);
+                    self.integrate(s, done);
+                    out.executed_s += done;
+                    out.preempted = true;
+                    return Ok(out);
+                }
+                self.clock.sleep(left.min(self.config.poll_s));
+            }
+            self.integrate(s, dt);
+            out.executed_s += dt;
+            remaining -= dt;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+#[path = "body_tests.rs"]
+mod tests;
+
+impl Body for G1Body {
+    fn command(&mut self, segment: &Segment) -> ego_runtime::Result<CommandOutcome> {
+        Ok(self.run(segment)?)
+    }
+
+    fn stop(&mut self, cause: &StopCause) -> ego_runtime::Result<()> {
+        tracing::debug!(%cause, "G1 stop");
+        if !self.is_armed() {
+            return Ok(());
+        }
+        let req = self.loco.stop_move();
+        self.call(&req)?;
+        Ok(())
+    }
+
+    /// Dead reckoning of the commanded velocities (the G1's RPC gives no
+    /// pose); head pitch from the head.
+    fn odometry(&mut self) -> ego_runtime::Result<Odometry> {
+        Ok(Odometry {
+            pitch: self.head.pitch(),
+            t: self.clock.now(),
+            ..self.odo
+        })
+    }
+
+    fn stop_handle(&self) -> StopHandle {
+        self.handle.clone()
+    }
+
+    fn now(&self) -> f64 {
+        self.clock.now()
+    }
+}

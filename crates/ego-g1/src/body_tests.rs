@@ -1,0 +1,139 @@
+use super::*;
+use crate::api::{API_GET_FSM_ID, API_SET_FSM_ID, API_SET_VELOCITY};
+use crate::clock::ManualClock;
+use crate::head::NoHead;
+use crate::rpc::{Recorder, Scripted};
+
+fn body(rec: &Recorder, clock: &ManualClock) -> G1Body {
+    G1Body::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        Box::new(NoHead),
+        BodyConfig::default(),
+    )
+    .unwrap()
+}
+
+fn seg(vx: f64, wz: f64, duration: f64) -> Segment {
+    Segment {
+        vx,
+        wz,
+        duration,
+        ..Segment::default()
+    }
+}
+
+fn durations(rec: &Recorder) -> Vec<f64> {
+    rec.sent()
+        .iter()
+        .filter(|r| r.api_id == API_SET_VELOCITY)
+        .map(|r| r.parameter["duration"].as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn starts_disarmed_and_sends_nothing() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    let e = b.command(&seg(0.2, 0.0, 1.0)).unwrap_err();
+    assert!(e.to_string().contains("disarmed"), "{e}");
+    b.stop(&StopCause::PlanDone).unwrap();
+    assert!(rec.sent().is_empty());
+}
+
+#[test]
+fn a_segment_is_sliced_into_finite_set_velocity_requests() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    let out = b.command(&seg(0.3, 0.1, 0.35)).unwrap();
+    assert!((out.executed_s - 0.35).abs() < 1e-9 && !out.preempted);
+    assert!(
+        (clock.now() - 0.35).abs() < 1e-9,
+        "slices take real (clock) time"
+    );
+    let d = durations(&rec);
+    assert_eq!(d.len(), 4);
+    for (got, want) in d.iter().zip([0.3, 0.3, 0.3, 0.25]) {
+        assert!((got - want).abs() < 1e-9, "{d:?}");
+    }
+    let v = &rec.sent()[1].parameter["velocity"];
+    assert_eq!(v, &serde_json::json!([0.3, 0.0, 0.1]));
+    b.stop(&StopCause::PlanDone).unwrap();
+    let last = rec.sent().last().cloned().unwrap();
+    assert_eq!(
+        last.parameter,
+        serde_json::json!({"velocity": [0.0, 0.0, 0.0], "duration": 1.0})
+    );
+    let odo = b.odometry().unwrap();
+    assert!(odo.x > 0.1 && odo.yaw > 0.03);
+}
+
+#[test]
+fn a_failed_rpc_stops_and_reports() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    rec.script([Scripted::Code(0), Scripted::Code(7302)]);
+    let e = b.command(&seg(0.3, 0.0, 1.0)).unwrap_err();
+    assert!(e.to_string().contains("7302"), "{e}");
+    let sent = rec.sent();
+    let last = sent.last().unwrap();
+    assert_eq!(last.api_id, API_SET_VELOCITY);
+    assert_eq!(
+        last.parameter["velocity"],
+        serde_json::json!([0.0, 0.0, 0.0])
+    );
+    assert_eq!(durations(&rec).len(), 3, "two slices, then StopMove");
+}
+
+#[test]
+fn a_silent_robot_is_a_stale_state() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    clock.advance(2.0);
+    rec.script([Scripted::Silent]);
+    let e = b.command(&seg(0.3, 0.0, 1.0)).unwrap_err();
+    assert!(e.to_string().contains("stale robot state"), "{e}");
+    assert_eq!(
+        rec.sent().last().unwrap().parameter["velocity"],
+        serde_json::json!([0.0, 0.0, 0.0])
+    );
+}
+
+#[test]
+fn enable_refuses_a_robot_that_is_not_walking() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.emergency_stop().unwrap();
+    assert_eq!(rec.sent()[0].api_id, API_SET_FSM_ID);
+    assert_eq!(rec.sent()[0].parameter, serde_json::json!({"data": 1}));
+    let e = b.enable().unwrap_err();
+    assert!(e.to_string().contains("FSM mode 1"), "{e}");
+    assert!(!b.is_armed());
+    assert_eq!(rec.sent()[1].api_id, API_GET_FSM_ID);
+}
+
+#[test]
+fn the_stop_handle_sends_stop_move_itself_and_preempts() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    let h = b.stop_handle();
+    h.raise(StopCause::Requested("operator".into()));
+    let out = b.command(&seg(0.3, 0.0, 1.0)).unwrap();
+    assert!(out.preempted && out.executed_s < 1e-9);
+    for _ in 0..200 {
+        if rec.sent().len() >= 2 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let sent = rec.sent();
+    assert_eq!(sent.len(), 2, "GetFsmId, then the handle's StopMove");
+    assert_eq!(
+        sent[1].parameter["velocity"],
+        serde_json::json!([0.0, 0.0, 0.0])
+    );
+}

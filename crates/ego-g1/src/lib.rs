@@ -1,0 +1,27 @@
+//! The Unitree G1 driver: body over DDS RPC, head, camera, speech, presets and the GR00T manipulation client.
+
+// The docs name the SDK's identifiers (unitree_sdk2, SetVelocity, StopMove) on every page.
+#![allow(clippy::doc_markdown)]
+
+mod api;
+mod body;
+mod clock;
+mod dds;
+mod error;
+mod head;
+mod profile;
+mod rpc;
+
+pub use self::api::{
+    API_ARM_EXECUTE_ACTION, API_GET_FSM_ID, API_SET_ARM_TASK, API_SET_FSM_ID, API_SET_STAND_HEIGHT,
+    API_SET_VELOCITY, API_VOICE_TTS, ARM_FACE_WAVE, ARM_HIGH_WAVE, ARM_RELEASE, ARM_SERVICE,
+    ARM_SHAKE_HAND, FSM_DAMP, FSM_STAND_UP, FSM_START, FSM_ZERO_TORQUE, Loco, RpcRequest,
+    SPORT_SERVICE, VOICE_SERVICE, arm_action, request_topic, response_topic, status_meaning, tts,
+};
+pub use self::body::{BodyConfig, G1Body};
+pub use self::clock::{Clock, ManualClock, SystemClock};
+pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
+pub use self::error::{Error, Result};
+pub use self::head::{Head, LineHead, NoHead};
+pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
+pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};

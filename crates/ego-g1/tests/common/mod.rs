@@ -1,0 +1,100 @@
+//! Real peers for the G1 tests: the CycloneDDS stand-in and the GR00T stand-in
+//! (scripts/), started per test and ended on drop. A test whose peer is not
+//! installed prints why and skips, unless `EGO_G1_REQUIRE_PEERS=1` (CI) makes
+//! that a failure.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// CycloneDDS on the machine's own address, multicast off, discovering the
+/// Rust participant through unicast to 127.0.0.1: nothing leaves the machine
+/// from the Cyclone side. (rustdds itself does not use `lo`.)
+pub const CYCLONEDDS_URI: &str = r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface autodetermine="true" multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"#;
+
+pub fn scripts() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts")
+}
+
+/// Whether `python3 -c <import>` works; prints the skip reason if not.
+pub fn have_python(modules: &str, test: &str) -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        let msg = format!(
+            "{test}: skipped: python3 with `{modules}` is not installed (bash .ci/run installs it)"
+        );
+        assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
+        println!("{msg}");
+    }
+    ok
+}
+
+/// A peer process, killed and reaped on drop.
+pub struct Peer {
+    child: Child,
+    pub log: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+impl Peer {
+    /// Starts `scripts/<script>` with `args` and waits for its "ready" line.
+    pub fn start(script: &str, args: &[&str]) -> Peer {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("requests.jsonl");
+        let mut child = Command::new("python3")
+            .arg(scripts().join(script))
+            .args(args)
+            .arg("--log")
+            .arg(&log)
+            .env("CYCLONEDDS_URI", CYCLONEDDS_URI)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        assert_eq!(line.trim(), "ready", "{script} did not start");
+        Peer {
+            child,
+            log,
+            _dir: dir,
+        }
+    }
+
+    /// The JSON lines the peer logged.
+    pub fn entries(&self) -> Vec<serde_json::Value> {
+        std::fs::read_to_string(&self.log)
+            .unwrap_or_default()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    }
+
+    /// Waits until the peer logged at least `n` entries (or 5 s).
+    pub fn wait_entries(&self, n: usize) -> Vec<serde_json::Value> {
+        let t = Instant::now();
+        loop {
+            let e = self.entries();
+            if e.len() >= n || t.elapsed() > Duration::from_secs(5) {
+                return e;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

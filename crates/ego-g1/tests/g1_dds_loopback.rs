@@ -1,0 +1,199 @@
+//! The G1 body against a CycloneDDS stand-in of the robot's sport/arm
+//! services (scripts/g1_standin.py): real DDS discovery and CDR between
+//! rustdds and CycloneDDS 0.10.2 on this machine.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::doc_markdown, missing_docs)]
+
+mod common;
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use common::{Peer, have_python};
+use ego_g1::{
+    BodyConfig, DdsRpc, G1Body, Loco, NoHead, Rpc, SystemClock, arm_action, call_ok,
+    g1_executor_config,
+};
+use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause};
+use serde_json::json;
+
+/// Joins `domain` and waits until a GetFsmId is answered (discovery done).
+fn connect(domain: u16, services: &[&str]) -> Arc<DdsRpc> {
+    let rpc = DdsRpc::new(domain, services).unwrap();
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(15) {
+        if rpc.call(&Loco::default().get_fsm(), 0.3).is_ok() {
+            return Arc::new(rpc);
+        }
+    }
+    panic!("the stand-in on domain {domain} was not discovered in 15 s");
+}
+
+fn standin(domain: u16, extra: &[&str]) -> Option<Peer> {
+    if !have_python("cyclonedds", "g1_dds_loopback") {
+        return None;
+    }
+    let d = domain.to_string();
+    let mut args = vec!["--domain", d.as_str()];
+    args.extend_from_slice(extra);
+    Some(Peer::start("g1_standin.py", &args))
+}
+
+fn body(rpc: Arc<DdsRpc>) -> G1Body {
+    G1Body::new(
+        rpc,
+        Arc::new(SystemClock::new()),
+        Box::new(NoHead),
+        BodyConfig::default(),
+    )
+    .unwrap()
+}
+
+struct NoSkills;
+impl Skills for NoSkills {
+    fn speak(&mut self, _: &str, _: &str) -> ego_runtime::Result<SkillOutcome> {
+        Ok(SkillOutcome::failed("none"))
+    }
+    fn interact(&mut self, _: &str, _: &str) -> ego_runtime::Result<SkillOutcome> {
+        Ok(SkillOutcome::failed("none"))
+    }
+    fn manipulate(&mut self, _: &str) -> ego_runtime::Result<SkillOutcome> {
+        Ok(SkillOutcome::failed("none"))
+    }
+}
+
+#[test]
+fn every_request_reaches_the_standin_well_formed_and_is_answered() {
+    let Some(peer) = standin(21, &["--services", "sport,arm"]) else {
+        return;
+    };
+    let rpc = connect(21, &["sport", "arm"]);
+    let mut b = body(Arc::clone(&rpc));
+    b.enable().unwrap();
+    // A plan through the executor with the G1 profile: sliced SetVelocity, then StopMove.
+    let mut ex = Executor::new(g1_executor_config(0.3, 0.3)).unwrap();
+    let watchdog = ex.watchdog(b.stop_handle());
+    let actions = ego_action::parse("Turn left 5.0 degrees; Move forward 0.10 meters").unwrap();
+    let report = ex
+        .execute(
+            &actions,
+            &mut Drive {
+                body: &mut b,
+                skills: &mut NoSkills,
+                watchdog: &watchdog,
+            },
+        )
+        .unwrap();
+    assert!(report.preempted.is_none(), "{report:?}");
+    // The arm topics may match a moment after the sport ones.
+    let t = Instant::now();
+    while let Err(e) = call_ok(rpc.as_ref(), &arm_action(26), 0.3) {
+        assert!(t.elapsed() < Duration::from_secs(10), "arm: {e}");
+    }
+    // The continuous mode is refused by the stand-in (and never sent by the body).
+    let e = call_ok(
+        rpc.as_ref(),
+        &Loco::default().set_velocity(0.1, 0.0, 0.0, 864_000.0),
+        0.5,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("3204"), "{e}");
+
+    let log = peer.wait_entries(report.commands + 4);
+    let (good, bad): (Vec<_>, Vec<_>) = log.iter().partition(|e| e["error"].is_null());
+    assert_eq!(
+        bad.len(),
+        1,
+        "only the continuous-mode request is malformed: {bad:?}"
+    );
+    assert!(
+        good.iter()
+            .all(|e| e["answered"] == json!(true) && e["type"] == "Request_")
+    );
+    let velocities: Vec<_> = good.iter().filter(|e| e["api_id"] == 7105).collect();
+    assert!(
+        velocities.len() > report.commands / 2,
+        "{} of {}",
+        velocities.len(),
+        report.commands
+    );
+    for v in &velocities {
+        assert_eq!(v["topic"], "rt/api/sport/request");
+        let d = v["parameter"]["duration"].as_f64().unwrap();
+        let vx = v["parameter"]["velocity"][0].as_f64().unwrap();
+        let moving = v["parameter"]["velocity"] != json!([0.0, 0.0, 0.0]);
+        assert!(
+            d > 0.0 && (!moving || d <= 0.31),
+            "a short finite slice: {d}"
+        );
+        assert!(vx.abs() <= 0.3 + 1e-9);
+    }
+    let stop = velocities.last().unwrap();
+    assert_eq!(
+        stop["parameter"],
+        json!({"velocity": [0.0, 0.0, 0.0], "duration": 1.0})
+    );
+    let arm = good.iter().find(|e| e["service"] == "arm").unwrap();
+    assert_eq!(arm["topic"], "rt/api/arm/request");
+    assert_eq!(
+        (arm["api_id"].as_i64(), &arm["parameter"]),
+        (Some(7106), &json!({"action_id": 26}))
+    );
+    let mut ids: Vec<_> = log.iter().map(|e| e["id"].as_i64().unwrap()).collect();
+    ids.dedup();
+    assert_eq!(ids.len(), log.len(), "request ids are unique");
+}
+
+fn walk_until_error(b: &mut G1Body) -> ego_runtime::Error {
+    b.enable().unwrap();
+    let seg = Segment {
+        vx: 0.2,
+        duration: 3.0,
+        ..Segment::default()
+    };
+    b.command(&seg).unwrap_err()
+}
+
+#[test]
+fn a_silent_standin_stops_the_body_and_reports() {
+    // Answers the discovery probe, enable and one slice, then nothing.
+    let Some(peer) = standin(22, &["--services", "sport", "--silent-after", "3"]) else {
+        return;
+    };
+    let mut b = body(connect(22, &["sport"]));
+    let e = walk_until_error(&mut b).to_string();
+    assert!(e.contains("no reply within"), "{e}");
+    let log = peer.wait_entries(5);
+    let last = log.last().unwrap();
+    assert_eq!(
+        last["parameter"]["velocity"],
+        json!([0.0, 0.0, 0.0]),
+        "StopMove after the timeout"
+    );
+}
+
+#[test]
+fn a_failing_standin_stops_the_body_and_reports() {
+    let Some(peer) = standin(
+        23,
+        &[
+            "--services",
+            "sport",
+            "--fail-after",
+            "3",
+            "--fail-code",
+            "7302",
+        ],
+    ) else {
+        return;
+    };
+    let mut b = body(connect(23, &["sport"]));
+    let e = walk_until_error(&mut b).to_string();
+    assert!(e.contains("code 7302"), "{e}");
+    let log = peer.wait_entries(5);
+    assert_eq!(
+        log.last().unwrap()["parameter"]["velocity"],
+        json!([0.0, 0.0, 0.0])
+    );
+    b.stop(&StopCause::Fault(e)).unwrap_err();
+}
