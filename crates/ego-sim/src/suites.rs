@@ -810,6 +810,25 @@ fn vln(rng: &mut Rng) -> Option<Episode> {
         b.region(&r.name, r.rect);
     }
     b.region("corridor", [0.0, dr, len, dr + c]);
+    // Sometimes a low beam across the corridor that needs a crouch.
+    let mut beam = false;
+    if rng.unit() < 0.3 {
+        let bx = rng.range(2.0, len - 2.0);
+        if rooms.iter().all(|r| (r.door_x - bx).abs() > 1.2) {
+            let color = *rng.pick(&["orange", "yellow", "red"]);
+            b.add_box(
+                "beam",
+                "bar",
+                bx,
+                dr + c / 2.0,
+                1.05,
+                [0.15, c, 0.12],
+                0.0,
+                color,
+            );
+            beam = true;
+        }
+    }
     let si = rng.index(4);
     let mut ti = rng.index(3);
     if ti >= si {
@@ -930,6 +949,7 @@ fn vln(rng: &mut Rng) -> Option<Episode> {
             ("task", task.into()),
             ("start_room", s.name.clone()),
             ("target_room", t.name.clone()),
+            ("crouch", beam.to_string()),
         ],
     )
 }
