@@ -9,8 +9,11 @@ mod clock;
 mod dds;
 mod error;
 mod head;
+mod presets;
 mod profile;
 mod rpc;
+mod skills;
+mod speech;
 
 pub use self::api::{
     API_ARM_EXECUTE_ACTION, API_GET_FSM_ID, API_SET_ARM_TASK, API_SET_FSM_ID, API_SET_STAND_HEIGHT,
@@ -23,5 +26,8 @@ pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
 pub use self::error::{Error, Result};
 pub use self::head::{Head, LineHead, NoHead};
+pub use self::presets::{PresetStep, PresetTable};
 pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
 pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};
+pub use self::skills::{G1Skills, Manipulator};
+pub use self::speech::{Espeak, Mute, Speaker, VoiceService};

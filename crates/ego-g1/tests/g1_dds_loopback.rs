@@ -2,7 +2,12 @@
 //! services (scripts/g1_standin.py): real DDS discovery and CDR between
 //! rustdds and CycloneDDS 0.10.2 on this machine.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::doc_markdown, missing_docs)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::doc_markdown,
+    missing_docs
+)]
 
 mod common;
 

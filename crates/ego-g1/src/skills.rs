@@ -1,0 +1,92 @@
+//! The G1's skills: speech through a [`Speaker`], preset interactions from a
+//! [`PresetTable`], manipulation through a [`Manipulator`].
+
+use std::sync::Arc;
+
+use ego_runtime::{SkillOutcome, Skills};
+
+use crate::clock::Clock;
+use crate::presets::PresetTable;
+use crate::rpc::{Rpc, call_ok};
+use crate::speech::Speaker;
+
+/// Runs a manipulation command to its end (a VLA on the arms and hands).
+pub trait Manipulator: Send {
+    /// Runs `task` (the NLA text, e.g. `Pick up the cup`).
+    fn run(&mut self, task: &str) -> crate::Result<SkillOutcome>;
+}
+
+/// The skills of a G1.
+pub struct G1Skills {
+    rpc: Arc<dyn Rpc>,
+    clock: Arc<dyn Clock>,
+    speaker: Box<dyn Speaker>,
+    presets: PresetTable,
+    manipulator: Option<Box<dyn Manipulator>>,
+    timeout_s: f64,
+}
+
+impl G1Skills {
+    /// Skills whose presets go through `rpc`, waiting up to `timeout_s` per reply.
+    pub fn new(
+        rpc: Arc<dyn Rpc>,
+        clock: Arc<dyn Clock>,
+        speaker: Box<dyn Speaker>,
+        presets: PresetTable,
+        timeout_s: f64,
+    ) -> G1Skills {
+        G1Skills {
+            rpc,
+            clock,
+            speaker,
+            presets,
+            manipulator: None,
+            timeout_s,
+        }
+    }
+
+    /// Adds the manipulation policy.
+    #[must_use]
+    pub fn with_manipulator(mut self, m: Box<dyn Manipulator>) -> G1Skills {
+        self.manipulator = Some(m);
+        self
+    }
+}
+
+impl Skills for G1Skills {
+    fn speak(&mut self, verb: &str, utterance: &str) -> ego_runtime::Result<SkillOutcome> {
+        Ok(match self.speaker.say(utterance) {
+            Ok(how) => SkillOutcome::ok(format!("{verb}: {how}")),
+            Err(e) => SkillOutcome::failed(e.to_string()),
+        })
+    }
+
+    fn interact(&mut self, preset: &str, text: &str) -> ego_runtime::Result<SkillOutcome> {
+        let Some(steps) = self.presets.get(preset) else {
+            return Ok(SkillOutcome::failed(format!(
+                "no G1 preset mapped for `{preset}` ({text})"
+            )));
+        };
+        for step in steps {
+            if let Err(e) = call_ok(self.rpc.as_ref(), &step.request(), self.timeout_s) {
+                return Ok(SkillOutcome::failed(format!("preset `{preset}`: {e}")));
+            }
+            self.clock.sleep(step.wait_s);
+        }
+        Ok(SkillOutcome::ok(format!(
+            "preset {preset} ({} requests)",
+            steps.len()
+        )))
+    }
+
+    fn manipulate(&mut self, command: &str) -> ego_runtime::Result<SkillOutcome> {
+        match &mut self.manipulator {
+            Some(m) => Ok(m
+                .run(command)
+                .unwrap_or_else(|e| SkillOutcome::failed(e.to_string()))),
+            None => Ok(SkillOutcome::failed(
+                "no manipulation policy configured (--gr00t)",
+            )),
+        }
+    }
+}

@@ -1,0 +1,136 @@
+//! The G1 skills: presets and the voice service as requests (a recorder),
+//! and espeak-ng writing real speech audio.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::sync::Arc;
+
+use ego_g1::{Espeak, G1Skills, ManualClock, PresetTable, Recorder, VoiceService};
+use ego_runtime::Skills;
+use serde_json::json;
+
+fn skills(rec: &Recorder, clock: &ManualClock, voice: bool) -> G1Skills {
+    let speaker: Box<dyn ego_g1::Speaker> = if voice {
+        Box::new(VoiceService::new(Arc::new(rec.clone()), 0, 0.5))
+    } else {
+        Box::new(ego_g1::Mute)
+    };
+    G1Skills::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        speaker,
+        PresetTable::default(),
+        0.5,
+    )
+}
+
+#[test]
+fn presets_become_arm_actions_with_their_holds() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut s = skills(&rec, &clock, false);
+    assert!(s.interact("say_hi", "Say hi to the boy").unwrap().success);
+    assert!(
+        s.interact("shake_hands", "Shake hands with her")
+            .unwrap()
+            .success
+    );
+    let sent: Vec<_> = rec
+        .sent()
+        .iter()
+        .map(|r| (r.service.clone(), r.api_id, r.parameter.clone()))
+        .collect();
+    assert_eq!(
+        sent,
+        [
+            ("arm".into(), 7106, json!({"action_id": 26})),
+            ("arm".into(), 7106, json!({"action_id": 27})),
+            ("arm".into(), 7106, json!({"action_id": 99})),
+        ]
+    );
+    assert!(
+        (ego_g1::Clock::now(&clock) - 3.0).abs() < 1e-9,
+        "the hand is held 3 s"
+    );
+    let o = s.interact("nod", "Nod to him").unwrap();
+    assert!(!o.success && o.reason.contains("no G1 preset"), "{o:?}");
+    assert!(!s.manipulate("Pick up the cup").unwrap().success);
+}
+
+#[test]
+fn speech_through_the_voice_service_is_tts_maker() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut s = skills(&rec, &clock, true);
+    assert!(s.speak("ask", "Where is the kitchen?").unwrap().success);
+    let r = &rec.sent()[0];
+    assert_eq!((r.service.as_str(), r.api_id), ("voice", 1001));
+    assert_eq!(
+        r.parameter,
+        json!({"index": 1, "speaker_id": 0, "text": "Where is the kitchen?"})
+    );
+    assert_eq!(r.topic(), "rt/api/voice/request");
+}
+
+/// (sample rate, channels, bits, data bytes, peak |sample|) of a PCM WAV.
+fn wav_stats(bytes: &[u8]) -> (u32, u16, u16, usize, i32) {
+    assert_eq!(&bytes[0..4], b"RIFF");
+    assert_eq!(&bytes[8..12], b"WAVE");
+    let (mut pos, mut fmt, mut data) = (12, None, None);
+    while pos + 8 <= bytes.len() {
+        let id = &bytes[pos..pos + 4];
+        let mut len = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
+        let body = pos + 8;
+        if id == b"data" {
+            // espeak-ng streams: the size field may be a placeholder.
+            len = len.min(bytes.len() - body);
+            data = Some(&bytes[body..body + len]);
+        } else if id == b"fmt " {
+            fmt = Some(&bytes[body..body + len]);
+        }
+        pos = body + len + (len & 1);
+    }
+    let (fmt, data) = (fmt.unwrap(), data.unwrap());
+    let channels = u16::from_le_bytes([fmt[2], fmt[3]]);
+    let rate = u32::from_le_bytes(fmt[4..8].try_into().unwrap());
+    let bits = u16::from_le_bytes([fmt[14], fmt[15]]);
+    assert_eq!(bits, 16);
+    let peak = data
+        .chunks_exact(2)
+        .map(|c| i32::from(i16::from_le_bytes([c[0], c[1]])).abs())
+        .max()
+        .unwrap_or(0);
+    (rate, channels, bits, data.len(), peak)
+}
+
+#[test]
+fn espeak_ng_writes_speech_length_audio() {
+    if std::process::Command::new("espeak-ng")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        let msg = "espeak_ng_writes_speech_length_audio: skipped: espeak-ng is not installed (apt-get install espeak-ng; bash .ci/run does)";
+        assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
+        println!("{msg}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut s = G1Skills::new(
+        Arc::new(rec),
+        Arc::new(clock),
+        Box::new(Espeak::new().to_wav_dir(dir.path().to_path_buf())),
+        PresetTable::default(),
+        0.5,
+    );
+    let o = s.speak("ask", "Excuse me, where is the bathroom?").unwrap();
+    assert!(o.success, "{o:?}");
+    let wav = std::fs::read(dir.path().join("utterance-0001.wav")).unwrap();
+    let (rate, channels, bits, n, peak) = wav_stats(&wav);
+    let seconds = n as f64 / f64::from(rate * u32::from(channels) * u32::from(bits / 8));
+    assert!(
+        (1.0..10.0).contains(&seconds),
+        "speech-length audio: {seconds:.2} s"
+    );
+    assert!(peak > 1000, "not silence: peak {peak}");
+    println!("espeak-ng: {seconds:.2} s at {rate} Hz, peak {peak}");
+}
