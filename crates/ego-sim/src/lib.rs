@@ -43,9 +43,9 @@ pub use self::render::{Camera, Renderer, render_pose, save_png};
 pub use self::rng::Rng;
 pub use self::rollout::{Executed, Rollout, execute, rollout_oracle};
 pub use self::scene::{
-    Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, Object, Opening, Panel, Person,
-    Posture, Region, SCENE_VERSION, Scene, Wall, object_size,
+    Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, Object, Opening,
+    Panel, Person, Posture, Region, SCENE_VERSION, Scene, Wall, object_size,
 };
 pub use self::suites::{episodes, generate_episode};
 pub use self::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, Verdict};
-pub use self::world::{Collision, StepOutcome, World, WorldOptions};
+pub use self::world::{Collision, MAX_SEGMENT_S, StepOutcome, World, WorldOptions};

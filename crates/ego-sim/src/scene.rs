@@ -29,6 +29,9 @@ use crate::error::{Error, Result};
 /// The version this build reads and writes.
 pub const SCENE_VERSION: u32 = 1;
 
+/// Largest floor side, m (the navigation grid has 5 cm cells).
+pub const MAX_FLOOR_SIDE: f64 = 100.0;
+
 /// A whole scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -493,7 +496,15 @@ impl Scene {
         if f.min[0] >= f.max[0] || f.min[1] >= f.max[1] {
             return Err("floor: min must be below max on both axes".into());
         }
-        positive("floor.tile", f.tile)?;
+        if f.max[0] - f.min[0] > MAX_FLOOR_SIDE || f.max[1] - f.min[1] > MAX_FLOOR_SIDE {
+            return Err(format!("floor: at most {MAX_FLOOR_SIDE} m on a side"));
+        }
+        if !(f.tile.is_finite() && f.tile >= 0.05) {
+            return Err(format!(
+                "floor.tile: must be at least 0.05 m (got {})",
+                f.tile
+            ));
+        }
         color("floor.color", &f.color)?;
         for (i, w) in self.walls.iter().enumerate() {
             let p = format!("walls[{i}]");

@@ -14,6 +14,9 @@ use crate::mesh::Mesh;
 use crate::render::{Camera, Renderer};
 use crate::scene::Scene;
 
+/// Longest segment the world integrates, s; longer ones are cut to this.
+pub const MAX_SEGMENT_S: f64 = 600.0;
+
 /// How a world is set up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WorldOptions {
@@ -177,10 +180,18 @@ impl World {
         let b = self.options.body;
         let (gain_t, gain_r) = self.noise.gains();
         let duration = if seg.duration.is_finite() {
-            seg.duration.max(0.0)
+            seg.duration.clamp(0.0, MAX_SEGMENT_S)
         } else {
             0.0
         };
+        if seg.is_still() {
+            self.time += duration;
+            return StepOutcome {
+                collided: false,
+                executed: duration,
+                blocked_by: None,
+            };
+        }
         let sane = |v: f64| if v.is_finite() { v } else { 0.0 };
         let (vx, vy) = (sane(seg.vx) * gain_t, sane(seg.vy) * gain_t);
         let wz = sane(seg.wz) * gain_r;
