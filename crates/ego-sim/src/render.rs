@@ -103,7 +103,13 @@ impl View {
 const NEAR: f32 = 0.05;
 const BACKGROUND: [u8; 3] = [228, 226, 220];
 
-/// Reusable colour and depth buffers.
+/// The CPU z-buffer rasterizer, with reusable colour and depth buffers.
+///
+/// Pinhole camera at the head (body position and yaw, camera height plus the
+/// body height offset, head pitch), square pixels, configurable horizontal
+/// field of view. Triangles are back-face culled, clipped at the near plane
+/// and filled with their flat pre-shaded colour, depth-tested on 1/z, in plain
+/// `f32` in a fixed order: the same state gives the same pixels.
 #[derive(Debug, Clone, Default)]
 pub struct Renderer {
     color: Vec<u8>,

@@ -1,23 +1,4 @@
-//! The scene file format (JSON, versioned, `deny_unknown_fields`).
-//!
-//! A scene is a floor rectangle with walls (and doorway openings), furniture
-//! boxes, small objects on them, people, and fixtures users need (doors in
-//! openings, windows, paintings, lamps, chairs, beds), plus named regions
-//! ("kitchen") that instructions refer to. Conventions follow DESIGN.md: z up,
-//! metres, yaw in degrees counter-clockwise from +x. Colours are names from
-//! [`PALETTE`](crate::PALETTE) or `#rrggbb`.
-//!
-//! ```json
-//! {"version": 1,
-//!  "floor": {"min": [0, 0], "max": [6, 5]},
-//!  "walls": [{"from": [0, 0], "to": [6, 0]},
-//!            {"from": [6, 0], "to": [6, 5], "openings": [{"offset": 2.0, "width": 0.9}]}],
-//!  "boxes": [{"name": "desk", "kind": "desk", "center": [3, 4.6, 0.35], "size": [1.4, 0.7, 0.7], "color": "wood"}],
-//!  "objects": [{"name": "red apple", "kind": "apple", "position": [3, 4.5, 0.7], "color": "red"}],
-//!  "people": [{"name": "p0", "position": [4, 2], "yaw_deg": 180, "gender": "man", "top": "grey", "bottom": "black"}]}
-//! ```
-//!
-//! Optional fields and their defaults are documented on each struct.
+//! The scene file format (JSON, versioned, `deny_unknown_fields`); see [`Scene`].
 
 use std::path::Path;
 
@@ -32,7 +13,29 @@ pub const SCENE_VERSION: u32 = 1;
 /// Largest floor side, m (the navigation grid has 5 cm cells).
 pub const MAX_FLOOR_SIDE: f64 = 100.0;
 
-/// A whole scene.
+/// A whole scene: the scene file format (JSON, version 1, unknown fields rejected).
+///
+/// A scene is a floor rectangle with walls (and doorway openings), furniture
+/// boxes, small objects on them, people, and fixtures users need (doors in
+/// openings, windows, paintings, lamps, chairs, beds), plus named regions
+/// ("kitchen") that instructions refer to. Conventions follow DESIGN.md: z up,
+/// metres, yaw in degrees counter-clockwise from +x. Colours are names from
+/// [`PALETTE`](crate::PALETTE) or `#rrggbb`.
+///
+/// ```json
+/// {"version": 1,
+///  "floor": {"min": [0, 0], "max": [6, 5]},
+///  "walls": [{"from": [0, 0], "to": [6, 0]},
+///            {"from": [6, 0], "to": [6, 5], "openings": [{"offset": 2.0, "width": 0.9}]}],
+///  "boxes": [{"name": "desk", "kind": "desk", "center": [3, 4.6, 0.35], "size": [1.4, 0.7, 0.7], "color": "wood"}],
+///  "objects": [{"name": "red apple", "kind": "apple", "position": [3, 4.5, 0.7], "color": "red"}],
+///  "people": [{"name": "p0", "position": [4, 2], "yaw_deg": 180, "gender": "man", "top": "grey", "bottom": "black"}]}
+/// ```
+///
+/// Optional fields and their defaults are documented on each struct.
+///
+/// Errors name the file and the field: `walls[2].openings[0].width: must be > 0`.
+/// The hand-written `tests/data/room.json` uses every list.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
