@@ -5,6 +5,7 @@
 
 mod api;
 mod body;
+mod camera;
 mod clock;
 mod dds;
 mod error;
@@ -22,6 +23,7 @@ pub use self::api::{
     SPORT_SERVICE, VOICE_SERVICE, arm_action, request_topic, response_topic, status_meaning, tts,
 };
 pub use self::body::{BodyConfig, G1Body};
+pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message};
 pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
 pub use self::error::{Error, Result};

@@ -1,0 +1,228 @@
+//! The head camera from the G1 image server: a ZMQ SUB socket receiving one
+//! JPEG per message, optionally prefixed by an f64 timestamp and a u32 frame
+//! id (little-endian). Frames are stamped on the driver's clock when they
+//! arrive; a camera with no fresh frame fails, which stops the agent loop.
+
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::Duration;
+
+use ego_runtime::{Camera, Frame};
+use zeromq::{Socket, SocketRecv};
+
+use crate::clock::Clock;
+use crate::error::{Error, Result};
+
+/// A message of the image server, split.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageMessage<'a> {
+    /// The sender's timestamp, seconds on its clock, if sent.
+    pub sender_t: Option<f64>,
+    /// The sender's frame id, if sent.
+    pub frame_id: Option<u32>,
+    /// The JPEG bytes.
+    pub jpeg: &'a [u8],
+}
+
+const SOI: [u8; 2] = [0xFF, 0xD8];
+
+/// Splits a message: a bare JPEG, or 8 bytes f64 + 4 bytes u32 + JPEG.
+pub fn parse_image_message(bytes: &[u8]) -> Result<ImageMessage<'_>> {
+    if bytes.starts_with(&SOI) {
+        return Ok(ImageMessage {
+            sender_t: None,
+            frame_id: None,
+            jpeg: bytes,
+        });
+    }
+    if bytes.len() > 12 && bytes[12..].starts_with(&SOI) {
+        let mut t = [0u8; 8];
+        t.copy_from_slice(&bytes[..8]);
+        let mut id = [0u8; 4];
+        id.copy_from_slice(&bytes[8..12]);
+        return Ok(ImageMessage {
+            sender_t: Some(f64::from_le_bytes(t)),
+            frame_id: Some(u32::from_le_bytes(id)),
+            jpeg: &bytes[12..],
+        });
+    }
+    Err(Error::Camera {
+        endpoint: "image message".into(),
+        message: format!(
+            "{} bytes that are neither a JPEG nor (f64, u32) + JPEG",
+            bytes.len()
+        ),
+    })
+}
+
+#[derive(Default)]
+struct Latest {
+    frame: Option<Frame>,
+    error: Option<String>,
+    count: u64,
+}
+
+/// Frames from the G1 image server (`tcp://<robot>:5555`).
+pub struct ImageServerCamera {
+    endpoint: String,
+    clock: Arc<dyn Clock>,
+    latest: Arc<Mutex<Latest>>,
+    max_age_s: f64,
+    first_frame_s: f64,
+}
+
+impl ImageServerCamera {
+    /// Subscribes to `endpoint` on a background thread. `capture` fails when
+    /// the newest frame is older than `max_age_s`; it waits up to
+    /// `first_frame_s` for the first one.
+    pub fn connect(
+        endpoint: &str,
+        clock: Arc<dyn Clock>,
+        max_age_s: f64,
+        first_frame_s: f64,
+    ) -> Result<ImageServerCamera> {
+        let latest: Arc<Mutex<Latest>> = Arc::default();
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| Error::Zmq {
+                what: "runtime",
+                endpoint: endpoint.into(),
+                message: e.to_string(),
+            })?;
+        let (ep, shared, c) = (
+            endpoint.to_string(),
+            Arc::clone(&latest),
+            Arc::clone(&clock),
+        );
+        std::thread::spawn(move || rt.block_on(receive(ep, shared, c)));
+        Ok(ImageServerCamera {
+            endpoint: endpoint.into(),
+            clock,
+            latest,
+            max_age_s,
+            first_frame_s,
+        })
+    }
+
+    /// Frames received so far.
+    pub fn received(&self) -> u64 {
+        self.latest
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .count
+    }
+
+    fn fail(&self, message: String) -> ego_runtime::Error {
+        Error::Camera {
+            endpoint: self.endpoint.clone(),
+            message,
+        }
+        .into()
+    }
+}
+
+async fn receive(endpoint: String, latest: Arc<Mutex<Latest>>, clock: Arc<dyn Clock>) {
+    let set_error = |e: String| {
+        latest.lock().unwrap_or_else(PoisonError::into_inner).error = Some(e);
+    };
+    let mut sock = zeromq::SubSocket::new();
+    if let Err(e) = sock.connect(&endpoint).await {
+        return set_error(format!("connect: {e}"));
+    }
+    if let Err(e) = sock.subscribe("").await {
+        return set_error(format!("subscribe: {e}"));
+    }
+    loop {
+        let msg = match sock.recv().await {
+            Ok(m) => m,
+            Err(e) => {
+                set_error(format!("receive: {e}"));
+                tokio::time::sleep(Duration::from_millis(50)).await;
+                continue;
+            }
+        };
+        let t = clock.now();
+        let bytes: Vec<u8> = msg
+            .into_vec()
+            .iter()
+            .flat_map(|b| b.iter().copied())
+            .collect();
+        let decoded = parse_image_message(&bytes).and_then(|m| {
+            let img = image::load_from_memory_with_format(m.jpeg, image::ImageFormat::Jpeg)
+                .map_err(|e| Error::Camera {
+                    endpoint: endpoint.clone(),
+                    message: format!("bad JPEG: {e}"),
+                })?;
+            Ok((m.frame_id, img.to_rgb8()))
+        });
+        let mut l = latest.lock().unwrap_or_else(PoisonError::into_inner);
+        match decoded {
+            Ok((id, img)) => {
+                l.count += 1;
+                tracing::trace!(frame = l.count, "camera frame");
+                l.frame = Some(Frame {
+                    id: id.map_or(l.count, u64::from),
+                    t,
+                    image: Arc::new(img),
+                });
+                l.error = None;
+            }
+            Err(e) => l.error = Some(e.to_string()),
+        }
+    }
+}
+
+impl Camera for ImageServerCamera {
+    fn capture(&mut self) -> ego_runtime::Result<Frame> {
+        let start = self.clock.now();
+        loop {
+            let (frame, error) = {
+                let l = self.latest.lock().unwrap_or_else(PoisonError::into_inner);
+                (l.frame.clone(), l.error.clone())
+            };
+            let now = self.clock.now();
+            match frame {
+                Some(f) if now - f.t <= self.max_age_s => return Ok(f),
+                Some(f) => {
+                    return Err(self.fail(format!(
+                        "stale: newest frame {} is {:.3} s old (limit {:.3} s){}",
+                        f.id,
+                        now - f.t,
+                        self.max_age_s,
+                        error.map(|e| format!("; {e}")).unwrap_or_default()
+                    )));
+                }
+                None if now - start > self.first_frame_s => {
+                    return Err(self.fail(format!(
+                        "no frame within {:.1} s{}",
+                        self.first_frame_s,
+                        error.map(|e| format!(": {e}")).unwrap_or_default()
+                    )));
+                }
+                None => std::thread::sleep(Duration::from_millis(10)),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_with_and_without_the_prefix() {
+        let jpeg = [0xFF, 0xD8, 0xFF, 0xE0, 1, 2];
+        let m = parse_image_message(&jpeg).unwrap();
+        assert_eq!((m.sender_t, m.frame_id, m.jpeg.len()), (None, None, 6));
+        let mut p = 12.5f64.to_le_bytes().to_vec();
+        p.extend_from_slice(&7u32.to_le_bytes());
+        p.extend_from_slice(&jpeg);
+        let m = parse_image_message(&p).unwrap();
+        assert_eq!(
+            (m.sender_t, m.frame_id, m.jpeg),
+            (Some(12.5), Some(7), &jpeg[..])
+        );
+        assert!(parse_image_message(b"not an image").is_err());
+        assert!(parse_image_message(&[]).is_err());
+    }
+}
