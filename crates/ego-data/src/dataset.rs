@@ -280,6 +280,12 @@ fn shard_name(i: usize) -> String {
 /// resolving against the folder. Errors name the shard and line.
 pub fn read_samples(dir: &Path) -> Result<Vec<(PathBuf, usize, Sample)>> {
     let manifest = Manifest::read(dir)?;
+    if !manifest.complete {
+        return Err(Error::input(
+            dir.join("manifest.json"),
+            "the dataset build did not finish; rerun the builder with the same arguments to complete it",
+        ));
+    }
     let mut out = Vec::new();
     for shard in &manifest.shards {
         let path = dir.join(&shard.file);

@@ -372,6 +372,11 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
         }
         targets.sort_unstable();
         for (t, kind) in targets {
+            if t < start {
+                // overlapping annotations can end an action before this instruction starts
+                cx.skip("before_instruction_start");
+                continue;
+            }
             let (instr, target) = match kind {
                 Kind::Manipulation(i) => (instruction(chunk.len() - 1), chunk_names[i].clone()),
                 Kind::Stop(i) => (instruction(i), STOP_TEXT.to_string()),

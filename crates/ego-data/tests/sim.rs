@@ -144,6 +144,16 @@ fn resume_after_a_kill_midway_ends_identical() {
     assert!(!m.complete);
     assert_eq!(m.shards.len(), 1);
     assert!(!dir.path().join("shard-00001.jsonl").exists());
+    // a half-built folder does not export
+    let e = ego_data::export(
+        dir.path(),
+        &dir.path().join("x.jsonl"),
+        ego_data::ExportFormat::MsSwift,
+        &ego_data::Balance::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("did not finish"), "{e}");
     // a write cut off by the kill
     std::fs::write(
         dir.path().join(".shard-00001.jsonl.egodata-tmp"),

@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 pub enum Args {
     /// Simulator demonstrations: the oracle drives; one sample per decision step.
     Sim(super::data_sim::SimArgs),
-    /// `DAgger`: any policy drives; every visited state is labelled by the oracle.
+    /// On-policy data: any policy drives; every visited state is labelled by the oracle.
     Dagger(super::data_sim::DaggerArgs),
     /// A camera-pose trajectory (TUM or KITTI) read off into movement actions.
     Poses(super::data_poses::Args),

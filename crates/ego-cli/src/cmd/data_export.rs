@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use ego_data::{Balance, ExportFormat, export};
 
-/// Writes LLaMA-Factory `ShareGPT` JSON (and its `dataset_info.json` entry),
+/// Writes LLaMA-Factory sharegpt-format JSON (and its `dataset_info.json` entry),
 /// ms-swift JSONL (absolute image paths) or Qwen-VL finetune JSON.
 #[derive(clap::Args, Debug)]
 pub struct Args {

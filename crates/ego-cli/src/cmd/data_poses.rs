@@ -12,7 +12,7 @@ use super::data::{Bar, report};
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The trajectory: TUM `timestamp tx ty tz qx qy qz qw` (camera-to-world,
-    /// `OpenCV` axes) or KITTI (12 numbers a line).
+    /// x right, y down, z forward) or KITTI (12 numbers a line).
     #[arg(long, value_name = "FILE")]
     trajectory: PathBuf,
     /// One image per trajectory line, in file-name order.
