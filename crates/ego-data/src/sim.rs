@@ -18,7 +18,7 @@ use ego_context::{HistoryEntry, ImageRef, RecentEntry, Sample, select_frames};
 use ego_eval::{PolicySpec, SharedWorld, SimBody, SimCamera, SimSkills, lock};
 use ego_policy::{Decision, Policy};
 use ego_runtime::{Agent, AgentConfig, AgentIo};
-use ego_sim::{Episode, NoiseMode, Oracle, OracleConfig, Suite, WorldOptions};
+use ego_sim::{Episode, NoiseMode, Oracle, OracleConfig, Suite};
 
 use crate::dataset::{BuildSpec, Progress, UnitContext, build};
 use crate::error::{Error, Result};
@@ -117,14 +117,8 @@ pub fn sim_units(config: &SimConfig) -> Result<Vec<(String, Arc<Episode>)>> {
 /// Runs one episode and writes a sample per decision step.
 pub fn sim_unit(config: &SimConfig, episode: &Episode, cx: &mut UnitContext<'_>) -> Result<()> {
     // The benchmark's world seed for run 1, so data and `egoactor bench` see the same episode.
-    let options = WorldOptions {
-        noise: config.noise,
-        seed: episode
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(episode.index as u64 * 7919 + 1),
-        ..WorldOptions::default()
-    };
+    // Run 1 of the benchmark: the same world the bench's first run sees.
+    let options = ego_eval::world_options(episode, 1, config.noise);
     let world: SharedWorld = Arc::new(Mutex::new(episode.world(options)?));
     let drive = match config.policy {
         PolicySpec::Oracle => None,

@@ -32,7 +32,7 @@ pub use self::policies::PolicySpec;
 pub use self::report::{REPORT_VERSION, Report, SuiteReport};
 pub use self::runner::{
     BenchConfig, EpisodeResult, generate, parse_suites, run_all, run_episode, run_episode_with,
-    write_steps,
+    world_options, write_steps,
 };
 pub use self::sim_io::{SharedWorld, SimBody, SimCamera, SimSkills, lock};
 pub use self::ssim::{luminance, ssim, ssim_rgb};

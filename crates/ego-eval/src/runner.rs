@@ -91,6 +91,19 @@ fn category(e: &Episode) -> String {
     split.unwrap_or(task)
 }
 
+/// The world settings of one run of an episode: the noise model seeded by
+/// episode and run, so each run is an independent, reproducible draw.
+pub fn world_options(episode: &Episode, run: usize, noise: NoiseMode) -> WorldOptions {
+    WorldOptions {
+        noise,
+        seed: episode
+            .seed
+            .wrapping_mul(1_000_003)
+            .wrapping_add(episode.index as u64 * 7919 + run as u64),
+        ..WorldOptions::default()
+    }
+}
+
 /// Runs one episode once.
 pub fn run_episode(
     episode: &Arc<Episode>,
@@ -107,14 +120,7 @@ pub fn run_episode_with(
     config: &BenchConfig,
     on_step: &mut dyn FnMut(&StepRecord),
 ) -> Result<EpisodeResult> {
-    let options = WorldOptions {
-        noise: config.noise,
-        seed: episode
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(episode.index as u64 * 7919 + run as u64),
-        ..WorldOptions::default()
-    };
+    let options = world_options(episode, run, config.noise);
     let world: Arc<Mutex<World>> = Arc::new(Mutex::new(episode.world(options)?));
     let policy = config
         .policy
