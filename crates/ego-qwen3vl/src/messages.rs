@@ -80,8 +80,10 @@ pub(crate) fn template_view(messages: &[Message]) -> (serde_json::Value, Vec<Arc
     (serde_json::Value::Array(list), images)
 }
 
-/// Decodes an image from a `data:` URL, a `file://` URL or a path (relative to `base`).
-pub fn load_image(url: &str, base: Option<&Path>, index: usize) -> Result<RgbImage> {
+/// Decodes an image from a `data:` URL or, when `files` is given, a `file://` URL or a
+/// path (relative to `files`). Servers pass `None` so that clients cannot make them read
+/// local files.
+pub fn load_image(url: &str, files: Option<&Path>, index: usize) -> Result<RgbImage> {
     let bad = |message: String| Error::Image { index, message };
     let bytes = if let Some(rest) = url.strip_prefix("data:") {
         let Some((_, data)) = rest.split_once(";base64,") else {
@@ -93,11 +95,14 @@ pub fn load_image(url: &str, base: Option<&Path>, index: usize) -> Result<RgbIma
     } else if url.starts_with("http://") || url.starts_with("https://") {
         return Err(bad(format!("remote URLs are not fetched: {url}")));
     } else {
-        let p = url.strip_prefix("file://").unwrap_or(url);
-        let p = Path::new(p);
-        let p = match base {
-            Some(b) if p.is_relative() => b.join(p),
-            _ => p.to_path_buf(),
+        let Some(base) = files else {
+            return Err(bad("only data: URLs are accepted here".into()));
+        };
+        let p = Path::new(url.strip_prefix("file://").unwrap_or(url));
+        let p = if p.is_relative() {
+            base.join(p)
+        } else {
+            p.to_path_buf()
         };
         std::fs::read(&p).map_err(|e| bad(format!("cannot read {}: {e}", p.display())))?
     };
@@ -107,8 +112,12 @@ pub fn load_image(url: &str, base: Option<&Path>, index: usize) -> Result<RgbIma
 
 /// Messages from an OpenAI chat-completions body (or just `{"messages": [...]}`). Image
 /// parts are `{"type": "image_url", "image_url": {"url": ...}}` (a string `image_url` or
-/// `{"type": "image", "image": ...}` are accepted too).
-pub fn messages_from_openai(body: &serde_json::Value, base: Option<&Path>) -> Result<Vec<Message>> {
+/// `{"type": "image", "image": ...}` are accepted too); URLs as [`load_image`] takes them,
+/// paths only when `files` names the folder they are relative to.
+pub fn messages_from_openai(
+    body: &serde_json::Value,
+    files: Option<&Path>,
+) -> Result<Vec<Message>> {
     let bad = |m: String| Error::Request(m);
     let list = body
         .get("messages")
@@ -146,7 +155,7 @@ pub fn messages_from_openai(body: &serde_json::Value, base: Option<&Path>) -> Re
                                 .ok_or_else(|| {
                                     bad(format!("messages[{i}].content[{j}] has no image URL"))
                                 })?;
-                            v.push(Content::Image(Arc::new(load_image(url, base, images)?)));
+                            v.push(Content::Image(Arc::new(load_image(url, files, images)?)));
                             images += 1;
                         }
                         other => {

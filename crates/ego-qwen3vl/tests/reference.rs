@@ -170,3 +170,130 @@ fn config_forms_of_4_57_and_5_x_agree() {
         assert!(c.tied_embeddings());
     }
 }
+
+/// A copy of the fixture checkpoint in a fresh temp folder, edited by `edit`.
+fn edited_copy(name: &str, edit: impl FnOnce(&Path)) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ego-qwen3vl-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for entry in std::fs::read_dir(data().join("tiny")).unwrap() {
+        let p = entry.unwrap().path();
+        std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
+    }
+    edit(&dir);
+    dir
+}
+
+fn load_err(dir: &Path, lora: Option<PathBuf>) -> String {
+    let options = LoadOptions {
+        lora,
+        ..LoadOptions::default()
+    };
+    Engine::load(dir, &options).unwrap_err().to_string()
+}
+
+fn edit_json(path: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(path, v.to_string()).unwrap();
+}
+
+#[test]
+fn load_errors_name_the_file_the_architecture_and_the_tensor() {
+    let d = edited_copy("no-tokenizer", |d| {
+        std::fs::remove_file(d.join("tokenizer.json")).unwrap();
+    });
+    let e = load_err(&d, None);
+    assert!(
+        e.contains("missing tokenizer") && e.contains("tokenizer.json"),
+        "{e}"
+    );
+
+    let d = edited_copy("no-shard", |d| {
+        std::fs::remove_file(d.join("model-00002-of-00002.safetensors")).unwrap();
+    });
+    let e = load_err(&d, None);
+    assert!(e.contains("model-00002-of-00002.safetensors"), "{e}");
+
+    let d = edited_copy("llama", |d| {
+        edit_json(&d.join("config.json"), |v| {
+            v["architectures"] = serde_json::json!(["LlamaForCausalLM"]);
+        });
+    });
+    let e = load_err(&d, None);
+    assert!(e.contains("LlamaForCausalLM"), "{e}");
+
+    let d = edited_copy("shape", |d| {
+        edit_json(&d.join("config.json"), |v| {
+            v["vision_config"]["intermediate_size"] = 100.into();
+        });
+    });
+    let e = load_err(&d, None);
+    assert!(
+        e.contains("model.visual.blocks.0.mlp.linear_fc1.weight") && e.contains("[100, 32]"),
+        "{e}"
+    );
+}
+
+#[test]
+fn adapters_with_dora_or_for_another_base_are_refused() {
+    let tiny = data().join("tiny");
+    let dir = std::env::temp_dir().join(format!("ego-qwen3vl-{}-adapters", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let make = |name: &str, config: serde_json::Value, tensors: Vec<(&str, Vec<usize>)>| {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("adapter_config.json"), config.to_string()).unwrap();
+        let map: std::collections::HashMap<String, candle_core::Tensor> = tensors
+            .into_iter()
+            .map(|(n, s)| {
+                (
+                    n.to_string(),
+                    candle_core::Tensor::zeros(
+                        s,
+                        candle_core::DType::F32,
+                        &candle_core::Device::Cpu,
+                    )
+                    .unwrap(),
+                )
+            })
+            .collect();
+        candle_core::safetensors::save(&map, d.join("adapter_model.safetensors")).unwrap();
+        d
+    };
+    let lora = serde_json::json!({"peft_type": "LORA", "r": 4, "lora_alpha": 8});
+    let q = "base_model.model.model.language_model.layers.0.self_attn.q_proj";
+    let d = make(
+        "dora",
+        serde_json::json!({"peft_type": "LORA", "r": 4, "lora_alpha": 8, "use_dora": true}),
+        vec![],
+    );
+    assert!(load_err(&tiny, Some(d)).contains("DoRA"));
+    let d = make(
+        "saved",
+        serde_json::json!({"r": 4, "lora_alpha": 8, "modules_to_save": ["lm_head"]}),
+        vec![],
+    );
+    assert!(load_err(&tiny, Some(d)).contains("modules_to_save"));
+    let a = format!("{q}.lora_A.weight");
+    let b = format!("{q}.lora_B.weight");
+    let d = make(
+        "wide",
+        lora.clone(),
+        vec![(&a, vec![4, 99]), (&b, vec![128, 4])],
+    );
+    let e = load_err(&tiny, Some(d));
+    assert!(
+        e.contains("another base model") && e.contains("q_proj"),
+        "{e}"
+    );
+    let a = "base_model.model.model.language_model.layers.7.mlp.up_proj.lora_A.weight";
+    let b = "base_model.model.model.language_model.layers.7.mlp.up_proj.lora_B.weight";
+    let d = make("deep", lora, vec![(a, vec![4, 64]), (b, vec![128, 4])]);
+    let e = load_err(&tiny, Some(d));
+    assert!(
+        e.contains("layers.7.mlp.up_proj") && e.contains("does not have"),
+        "{e}"
+    );
+}

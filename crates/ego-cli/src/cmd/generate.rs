@@ -78,7 +78,8 @@ fn read_messages(path: &Path) -> anyhow::Result<Vec<Message>> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let body: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    Ok(ego_qwen3vl::messages_from_openai(&body, path.parent())?)
+    let base = path.parent().unwrap_or(Path::new("."));
+    Ok(ego_qwen3vl::messages_from_openai(&body, Some(base))?)
 }
 
 impl Args {
