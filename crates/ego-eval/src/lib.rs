@@ -28,7 +28,7 @@ pub use self::metrics::{
     threshold_key,
 };
 pub use self::plot::success_plot;
-pub use self::policies::PolicySpec;
+pub use self::policies::{PolicySpec, SharedPolicy};
 pub use self::report::{REPORT_VERSION, Report, SuiteReport};
 pub use self::runner::{
     BenchConfig, EpisodeResult, generate, parse_suites, run_all, run_episode, run_episode_with,

@@ -3,6 +3,7 @@
 
 use std::fmt::Write;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use ego_context::Sample;
@@ -27,6 +28,54 @@ pub enum PolicySpec {
     Replay(PathBuf),
     /// An OpenAI-compatible server.
     Http(HttpConfig),
+    /// One in-process policy loaded once and shared by every episode (the
+    /// native Qwen3-VL engine); episodes then run one at a time.
+    Shared(SharedPolicy),
+}
+
+/// A policy behind a lock, so one loaded model serves every episode.
+#[derive(Clone)]
+pub struct SharedPolicy {
+    name: String,
+    stochastic: bool,
+    inner: Arc<Mutex<Box<dyn Policy + Send>>>,
+}
+
+impl std::fmt::Debug for SharedPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SharedPolicy")
+            .field("name", &self.name)
+            .field("stochastic", &self.stochastic)
+            .finish_non_exhaustive()
+    }
+}
+
+impl SharedPolicy {
+    /// Shares `policy` under `name`; `stochastic` when it samples.
+    pub fn new(
+        name: impl Into<String>,
+        stochastic: bool,
+        policy: Box<dyn Policy + Send>,
+    ) -> SharedPolicy {
+        SharedPolicy {
+            name: name.into(),
+            stochastic,
+            inner: Arc::new(Mutex::new(policy)),
+        }
+    }
+}
+
+impl Policy for SharedPolicy {
+    fn model(&self) -> &str {
+        &self.name
+    }
+
+    fn decide(&mut self, sample: &Sample) -> ego_policy::Result<Decision> {
+        self.inner
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .decide(sample)
+    }
 }
 
 impl PolicySpec {
@@ -39,12 +88,17 @@ impl PolicySpec {
             PolicySpec::Forward => "forward".into(),
             PolicySpec::Replay(p) => format!("replay:{}", p.display()),
             PolicySpec::Http(c) => format!("http:{}", c.model),
+            PolicySpec::Shared(p) => p.name.clone(),
         }
     }
 
     /// Whether two runs can differ (and are worth repeating).
     pub fn is_stochastic(&self) -> bool {
-        matches!(self, PolicySpec::Random | PolicySpec::Http(_))
+        match self {
+            PolicySpec::Random | PolicySpec::Http(_) => true,
+            PolicySpec::Shared(p) => p.stochastic,
+            _ => false,
+        }
     }
 
     /// Parses `oracle`, `stop`, `random`, `forward` or `replay:FILE`; `http`
@@ -102,6 +156,7 @@ impl PolicySpec {
                 ))
             }
             PolicySpec::Http(config) => Box::new(HttpPolicy::new(config.clone())?),
+            PolicySpec::Shared(p) => Box::new(p.clone()),
         })
     }
 }

@@ -214,13 +214,18 @@ pub fn run_all(
     let jobs: Vec<(usize, &Arc<Episode>)> = (1..=config.runs)
         .flat_map(|run| episodes.iter().map(move |e| (run, e)))
         .collect();
-    jobs.par_iter()
-        .map(|(run, e)| {
-            let r = run_episode(e, *run, config)?;
-            each(&r)?;
-            Ok(r)
-        })
-        .collect()
+    let one = |(run, e): &(usize, &Arc<Episode>)| {
+        let r = run_episode(e, *run, config)?;
+        each(&r)?;
+        Ok(r)
+    };
+    // A shared in-process model decides one request at a time: queueing
+    // episodes on it would only eat their decision time budgets.
+    if matches!(config.policy, PolicySpec::Shared(_)) {
+        jobs.iter().map(one).collect()
+    } else {
+        jobs.par_iter().map(one).collect()
+    }
 }
 
 /// Writes `steps.jsonl` of one result under `dir/episodes/<id>/`.
