@@ -151,11 +151,13 @@ impl Loco {
     }
 
     /// 7105 with a finite duration (never the SDK's continuous mode).
+    /// Values are rounded to 0.1 mm/s, 0.1 mrad/s and 0.1 ms.
     pub fn set_velocity(&self, vx: f64, vy: f64, omega: f64, duration: f64) -> RpcRequest {
+        let r = |v: f64| (v * 1e4).round() / 1e4;
         RpcRequest::new(
             &self.service,
             API_SET_VELOCITY,
-            json!({"velocity": [vx, vy, omega], "duration": duration}),
+            json!({"velocity": [r(vx), r(vy), r(omega)], "duration": r(duration)}),
         )
     }
 

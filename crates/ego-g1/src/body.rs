@@ -94,6 +94,7 @@ pub struct G1Body {
     last_good: Option<f64>,
     last_fsm_check: Option<f64>,
     warned_height: bool,
+    moving: bool,
 }
 
 impl G1Body {
@@ -134,6 +135,7 @@ impl G1Body {
             last_good: None,
             last_fsm_check: None,
             warned_height: false,
+            moving: false,
         })
     }
 
@@ -260,6 +262,13 @@ impl G1Body {
             self.warned_height = true;
         }
         let walking = s.vx != 0.0 || s.vy != 0.0 || s.wz != 0.0;
+        if !walking && self.moving {
+            // Coming to rest (before a skill, say): StopMove instead of a zero slice.
+            self.moving = false;
+            if let Err(e) = self.call(&self.loco.stop_move()) {
+                return Err(self.halt_after(e));
+            }
+        }
         let mut remaining = s.duration.max(0.0);
         while remaining > 1e-9 {
             if self.handle.is_raised() {
@@ -278,6 +287,7 @@ impl G1Body {
                 if let Err(e) = self.call(&req) {
                     return Err(self.halt_after(e));
                 }
+                self.moving = true;
             }
             loop {
                 let left = t0 + dt - self.clock.now();
@@ -315,6 +325,7 @@ impl Body for G1Body {
         if !self.is_armed() {
             return Ok(());
         }
+        self.moving = false;
         let req = self.loco.stop_move();
         self.call(&req)?;
         Ok(())

@@ -15,6 +15,7 @@ pub mod parse;
 pub mod plan;
 pub mod prompt;
 pub mod run;
+pub mod run_robot;
 pub mod sample_indices;
 pub mod serve;
 pub mod sim;

@@ -1,20 +1,26 @@
-//! `egoactor run`: one episode in the simulator with a live line per step.
+//! `egoactor run`: one episode in the simulator with a live line per step, or
+//! on a robot with `--robot g1` (see `run_robot`).
 
 use std::path::PathBuf;
 use std::sync::Arc;
+
+use anyhow::Context;
 
 use ego_eval::{BenchConfig, run_episode_with, write_steps};
 use ego_sim::{Suite, generate_episode};
 
 use super::episode_args::{AgentArgs, PolicyArgs};
+use super::run_robot::RobotArgs;
 
 /// Runs one episode, prints a line per step, and writes its record to
 /// DIR/episodes/<id>/ (steps.jsonl, episode.json, map.png).
 #[derive(clap::Args, Debug)]
+// A robot dry run decides nothing, so --policy is checked in `run`, not by clap.
+#[command(mut_arg("policy", |a| a.required(false).default_value("").hide_default_value(true)))]
 pub struct Args {
     /// The suite: hri-single, hri-multi, manip, traverse or vln.
-    #[arg(long)]
-    suite: Suite,
+    #[arg(long, required_unless_present = "robot")]
+    suite: Option<Suite>,
     /// Generator seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -31,13 +37,20 @@ pub struct Args {
     save_frames: bool,
     #[command(flatten)]
     agent: AgentArgs,
+    #[command(flatten)]
+    robot: RobotArgs,
 }
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let episode = Arc::new(generate_episode(self.suite, self.seed, self.episode)?);
+        if self.robot.wanted() {
+            return self.robot.run(&self.policy, &self.agent);
+        }
+        let suite = self.suite.context("--suite is required without --robot")?;
+        anyhow::ensure!(!self.policy.policy.is_empty(), "--policy is required");
+        let episode = Arc::new(generate_episode(suite, self.seed, self.episode)?);
         let config = BenchConfig {
-            suites: vec![self.suite],
+            suites: vec![suite],
             episodes: 1,
             runs: 1,
             seed: self.seed,

@@ -1,0 +1,286 @@
+//! `egoactor run --robot g1`: an episode on a real Unitree G1, or with
+//! `--dry-run --actions TEXT` the requests it would send, printed one JSON
+//! object per line without touching a network.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, bail};
+use ego_g1::{
+    BodyConfig, Clock, DdsRpc, Espeak, G1Body, G1Skills, Head, ImageServerCamera, LineHead,
+    ManualClock, Mute, NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock, VoiceService,
+    g1_executor_config,
+};
+use ego_policy::{HttpPolicy, Policy, ScriptedPolicy};
+use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
+
+use super::episode_args::{AgentArgs, PolicyArgs};
+
+/// Options of the robot path of `egoactor run`.
+#[derive(clap::Args, Debug)]
+pub struct RobotArgs {
+    /// Drive a robot instead of the simulator: g1 (a Unitree G1 over DDS).
+    #[arg(long, value_name = "ROBOT")]
+    pub robot: Option<String>,
+    /// Print the requests the robot would get (one JSON object per line), send nothing.
+    #[arg(long, requires = "robot", requires = "actions")]
+    pub dry_run: bool,
+    /// The action text to execute with --dry-run, e.g. "Turn left 30.0 degrees; Say hi to the boy".
+    #[arg(long, value_name = "TEXT", requires = "dry_run")]
+    pub actions: Option<String>,
+    /// The instruction for a robot episode.
+    #[arg(long, value_name = "TEXT")]
+    pub instruction: Option<String>,
+    /// DDS domain of the robot (the G1 uses 0).
+    #[arg(long, default_value_t = 0)]
+    pub domain: u16,
+    /// Name of the loco service: sport (the C++ SDK) or loco (some Python SDK versions).
+    #[arg(long, default_value = "sport")]
+    pub loco_service: String,
+    /// Arm the body: without it every motion command is refused.
+    #[arg(long)]
+    pub enable: bool,
+    /// The G1 image server, e.g. <tcp://192.168.123.164:5555>.
+    #[arg(long, value_name = "URL")]
+    pub camera: Option<String>,
+    /// A device or file the head's pitch targets are written to (JSON lines); none: Look is a no-op.
+    #[arg(long, value_name = "PATH")]
+    pub head_device: Option<PathBuf>,
+    /// Speech backend: espeak (espeak-ng on this computer), voice (the G1 voice service) or none.
+    #[arg(long, default_value = "espeak")]
+    pub speech: String,
+    /// Preset table (TOML, `[[preset.<id>]]` steps) replacing the default one.
+    #[arg(long, value_name = "FILE")]
+    pub presets: Option<PathBuf>,
+    /// Largest walking speed on the robot, m/s.
+    #[arg(long, default_value_t = ego_g1::G1_MAX_SPEED)]
+    pub max_speed: f64,
+    /// Largest turning rate on the robot, rad/s.
+    #[arg(long, default_value_t = ego_g1::G1_MAX_YAW_RATE)]
+    pub max_yaw_rate: f64,
+}
+
+/// A speaker for dry runs: espeak-ng would run here, nothing is sent.
+struct DryRunSpeaker;
+
+impl Speaker for DryRunSpeaker {
+    fn say(&mut self, text: &str) -> ego_g1::Result<String> {
+        eprintln!("(dry run) espeak-ng would say: {text}");
+        Ok("espeak-ng (dry run)".into())
+    }
+}
+
+impl RobotArgs {
+    /// Whether the robot path was asked for.
+    pub fn wanted(&self) -> bool {
+        self.robot.is_some()
+    }
+
+    fn check(&self) -> anyhow::Result<()> {
+        match self.robot.as_deref() {
+            Some("g1") => {}
+            Some(other) => bail!("unknown --robot `{other}` (expected g1)"),
+            None => bail!("--robot is required"),
+        }
+        for (name, v, cap) in [
+            ("--max-speed", self.max_speed, 1.0),
+            ("--max-yaw-rate", self.max_yaw_rate, 1.5),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= cap) {
+                bail!("{name} {v} must be in (0, {cap}]");
+            }
+        }
+        Ok(())
+    }
+
+    fn presets(&self) -> anyhow::Result<PresetTable> {
+        match &self.presets {
+            None => Ok(PresetTable::default()),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading presets {}", p.display()))?;
+                Ok(PresetTable::from_toml(&text, &p.display().to_string())?)
+            }
+        }
+    }
+
+    fn speaker(&self, rpc: &Arc<dyn Rpc>, dry: bool) -> anyhow::Result<Box<dyn Speaker>> {
+        Ok(match self.speech.as_str() {
+            "espeak" if dry => Box::new(DryRunSpeaker),
+            "espeak" => Box::new(Espeak::new()),
+            "voice" => Box::new(VoiceService::new(Arc::clone(rpc), 0, 1.0)),
+            "none" => Box::new(Mute),
+            other => bail!("unknown --speech `{other}` (expected espeak, voice or none)"),
+        })
+    }
+
+    fn head(&self) -> anyhow::Result<Box<dyn Head>> {
+        Ok(match &self.head_device {
+            Some(p) => Box::new(LineHead::open(p, -0.6, 0.6)?),
+            None => Box::new(NoHead),
+        })
+    }
+
+    fn body_config(&self) -> BodyConfig {
+        BodyConfig {
+            service: self.loco_service.clone(),
+            ..BodyConfig::default()
+        }
+    }
+
+    fn agent_config(&self, agent: &AgentArgs, decide_timeout_s: f64) -> AgentConfig {
+        let mut executor = g1_executor_config(self.max_speed, self.max_yaw_rate);
+        executor.planner.mode = agent
+            .config(decide_timeout_s)
+            .map_or(executor.planner.mode, |c| c.executor.planner.mode);
+        AgentConfig {
+            max_steps: agent.max_steps,
+            decide_timeout_s,
+            executor,
+            ..AgentConfig::default()
+        }
+    }
+
+    /// Runs the robot path.
+    pub fn run(&self, policy: &PolicyArgs, agent: &AgentArgs) -> anyhow::Result<()> {
+        self.check()?;
+        if self.dry_run {
+            return self.dry_run(agent);
+        }
+        self.episode(policy, agent)
+    }
+
+    fn dry_run(&self, agent: &AgentArgs) -> anyhow::Result<()> {
+        let text = self
+            .actions
+            .as_deref()
+            .context("--dry-run needs --actions TEXT")?;
+        let actions =
+            ego_action::parse(text).with_context(|| format!("parsing --actions `{text}`"))?;
+        let recorder = Recorder::new().printing();
+        let rpc: Arc<dyn Rpc> = Arc::new(recorder);
+        // A clock that moves only when slept on: the plan's timing without the wait.
+        let clock: Arc<dyn Clock> = Arc::new(ManualClock::new());
+        let mut body = G1Body::new(
+            Arc::clone(&rpc),
+            Arc::clone(&clock),
+            self.head()?,
+            self.body_config(),
+        )?;
+        body.enable()?;
+        let mut skills = G1Skills::new(
+            Arc::clone(&rpc),
+            clock,
+            self.speaker(&rpc, true)?,
+            self.presets()?,
+            1.0,
+        );
+        let config = self.agent_config(agent, 30.0);
+        let mut ex = Executor::new(config.executor)?;
+        let watchdog = ex.watchdog(body.stop_handle());
+        let report = ex.execute(
+            &actions,
+            &mut Drive {
+                body: &mut body,
+                skills: &mut skills,
+                watchdog: &watchdog,
+            },
+        )?;
+        for s in &report.skills {
+            if !s.outcome.success {
+                eprintln!("(dry run) {}: {}", s.action, s.outcome.reason);
+            }
+        }
+        Ok(())
+    }
+
+    fn episode(&self, policy: &PolicyArgs, agent: &AgentArgs) -> anyhow::Result<()> {
+        let instruction = self
+            .instruction
+            .as_deref()
+            .context("a robot episode needs --instruction TEXT")?;
+        let endpoint = self
+            .camera
+            .as_deref()
+            .context("a robot episode needs --camera tcp://<robot>:5555 (the G1 image server)")?;
+        anyhow::ensure!(
+            !policy.policy.is_empty(),
+            "a robot episode needs --policy (http or replay:FILE)"
+        );
+        let decider: Box<dyn Policy + Send> = match policy.spec()? {
+            ego_eval::PolicySpec::Http(c) => Box::new(HttpPolicy::new(c)?),
+            ego_eval::PolicySpec::Stop => {
+                Box::new(ScriptedPolicy::new("stop", ["Stop and no action"]))
+            }
+            ego_eval::PolicySpec::Replay(path) => {
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let lines: Vec<String> = text
+                    .lines()
+                    .map(str::trim)
+                    .filter(|l| !l.is_empty())
+                    .map(str::to_string)
+                    .collect();
+                Box::new(ScriptedPolicy::new(
+                    format!("replay:{}", path.display()),
+                    lines,
+                ))
+            }
+            other => bail!(
+                "--policy {} needs the simulator; on a robot use http, replay:FILE or stop",
+                other.name()
+            ),
+        };
+        let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
+        let dds = DdsRpc::new(self.domain, &[self.loco_service.as_str(), "arm", "voice"])?;
+        let rpc: Arc<dyn Rpc> = Arc::new(dds);
+        // Discovery: the first replies come after the participants have met.
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        let mut body = G1Body::new(
+            Arc::clone(&rpc),
+            Arc::clone(&clock),
+            self.head()?,
+            self.body_config(),
+        )?;
+        if self.enable {
+            body.enable().context("enabling the G1 body")?;
+        } else {
+            eprintln!("the body is disarmed (no --enable): motion commands will be refused");
+        }
+        let config = self.agent_config(agent, policy.decide_timeout);
+        let mut camera =
+            ImageServerCamera::connect(endpoint, Arc::clone(&clock), config.max_frame_age_s, 5.0)?;
+        let mut skills = G1Skills::new(
+            Arc::clone(&rpc),
+            clock,
+            self.speaker(&rpc, false)?,
+            self.presets()?,
+            1.0,
+        );
+        let mut agent_loop = Agent::new(config, decider)?;
+        let record = agent_loop.run(
+            instruction,
+            &mut AgentIo {
+                body: &mut body,
+                camera: &mut camera,
+                skills: &mut skills,
+            },
+            &mut |s| {
+                println!(
+                    "step {:>2}  {}{}",
+                    s.step,
+                    s.actions.join("; "),
+                    s.stop
+                        .as_ref()
+                        .map(|c| format!("  stop: {c}"))
+                        .unwrap_or_default()
+                );
+            },
+        );
+        if let Err(e) = body.disarm() {
+            eprintln!("disarm at the end failed: {e}");
+        }
+        println!("end: {}", record.end);
+        Ok(())
+    }
+}
