@@ -4,12 +4,15 @@
 #![allow(clippy::doc_markdown)]
 
 mod api;
+mod arm;
 mod body;
 mod camera;
 mod clock;
 mod dds;
 mod error;
+mod gr00t;
 mod head;
+mod npy;
 mod presets;
 mod profile;
 mod rpc;
@@ -22,12 +25,15 @@ pub use self::api::{
     ARM_SHAKE_HAND, FSM_DAMP, FSM_STAND_UP, FSM_START, FSM_ZERO_TORQUE, Loco, RpcRequest,
     SPORT_SERVICE, VOICE_SERVICE, arm_action, request_topic, response_topic, status_meaning, tts,
 };
+pub use self::arm::{ArmHand, Gr00tManipulator, RecordingArm};
 pub use self::body::{BodyConfig, G1Body};
 pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message};
 pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
 pub use self::error::{Error, Result};
+pub use self::gr00t::{ActionChunk, G1DataConfig, Gr00tClient, Observation};
 pub use self::head::{Head, LineHead, NoHead};
+pub use self::npy::{NpyArray, read_npy, write_npy};
 pub use self::presets::{PresetStep, PresetTable};
 pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
 pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};

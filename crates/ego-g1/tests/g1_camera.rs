@@ -21,8 +21,7 @@ fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
     image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([x as u8 * 4, y as u8 * 5, 128]))
         .save(&path)
         .unwrap();
-    let port = 20_000 + (std::process::id() % 20_000) as u16;
-    let p = port.to_string();
+    let p = common::free_port().to_string();
     let peer = Peer::start(
         "g1_image_standin.py",
         &[

@@ -37,6 +37,15 @@ pub fn have_python(modules: &str, test: &str) -> bool {
     ok
 }
 
+/// A loopback TCP port that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
 /// A peer process, killed and reaped on drop.
 pub struct Peer {
     child: Child,

@@ -1,0 +1,96 @@
+//! The arms and hands GR00T drives, behind [`ArmHand`], and the manipulation
+//! skill that runs the observe → infer → execute loop.
+
+use ego_runtime::{Camera, SkillOutcome};
+
+use crate::error::{Error, Result};
+use crate::gr00t::{ActionChunk, G1DataConfig, Gr00tClient, Observation};
+use crate::skills::Manipulator;
+
+/// Arm and hand joints: their state, and execution of action chunks.
+pub trait ArmHand: Send {
+    /// Joint positions per state key, in the data config's order.
+    fn state(&mut self) -> Result<Vec<Vec<f64>>>;
+    /// Executes one chunk (16 rows per key) and returns when it is done.
+    fn execute(&mut self, chunk: &ActionChunk) -> Result<()>;
+}
+
+/// Records chunks and holds a fixed state (tests, dry runs).
+#[derive(Debug, Default, Clone)]
+pub struct RecordingArm {
+    /// The state reported.
+    pub state: Vec<Vec<f64>>,
+    /// The chunks executed.
+    pub chunks: Vec<ActionChunk>,
+}
+
+impl ArmHand for RecordingArm {
+    fn state(&mut self) -> Result<Vec<Vec<f64>>> {
+        Ok(self.state.clone())
+    }
+    fn execute(&mut self, chunk: &ActionChunk) -> Result<()> {
+        self.chunks.push(chunk.clone());
+        Ok(())
+    }
+}
+
+/// Manipulation by GR00T: `chunks` rounds of frame + state → action chunk → arms.
+pub struct Gr00tManipulator<A: ArmHand> {
+    client: Gr00tClient,
+    config: G1DataConfig,
+    camera: Box<dyn Camera>,
+    arm: A,
+    chunks: usize,
+}
+
+impl<A: ArmHand> Gr00tManipulator<A> {
+    /// Runs `chunks` action chunks per manipulation command.
+    pub fn new(
+        client: Gr00tClient,
+        config: G1DataConfig,
+        camera: Box<dyn Camera>,
+        arm: A,
+        chunks: usize,
+    ) -> Gr00tManipulator<A> {
+        Gr00tManipulator {
+            client,
+            config,
+            camera,
+            arm,
+            chunks,
+        }
+    }
+
+    /// The arm interface (tests read what it got).
+    pub fn arm(&self) -> &A {
+        &self.arm
+    }
+
+    /// The client.
+    pub fn client(&self) -> &Gr00tClient {
+        &self.client
+    }
+}
+
+impl<A: ArmHand> Manipulator for Gr00tManipulator<A> {
+    fn run(&mut self, task: &str) -> Result<SkillOutcome> {
+        for i in 0..self.chunks {
+            let frame = self.camera.capture().map_err(|e| Error::Gr00t {
+                endpoint: "camera".into(),
+                message: e.to_string(),
+            })?;
+            let obs = Observation {
+                image: (*frame.image).clone(),
+                state: self.arm.state()?,
+                task: task.to_string(),
+            };
+            let chunk = self.client.get_action(&self.config, &obs)?;
+            tracing::debug!(chunk = i, "GR00T action chunk");
+            self.arm.execute(&chunk)?;
+        }
+        Ok(SkillOutcome::ok(format!(
+            "GR00T ran {} action chunks",
+            self.chunks
+        )))
+    }
+}

@@ -1,0 +1,146 @@
+//! The GR00T client against a pyzmq/msgpack/numpy stand-in of the N1.5
+//! inference server (`scripts/gr00t_standin.py`), `unitree_g1` data config.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{Peer, have_python};
+use ego_g1::{
+    G1DataConfig, G1Skills, Gr00tClient, Gr00tManipulator, ManualClock, Mute, PresetTable,
+    Recorder, RecordingArm,
+};
+use ego_runtime::{Camera, Frame, Skills};
+
+struct StillCamera(u64);
+impl Camera for StillCamera {
+    fn capture(&mut self) -> ego_runtime::Result<Frame> {
+        self.0 += 1;
+        Ok(Frame {
+            id: self.0,
+            t: 0.0,
+            image: Arc::new(image::RgbImage::new(64, 48)),
+        })
+    }
+}
+
+fn server(delay_first: &str) -> Option<(Peer, String)> {
+    if !have_python("zmq, msgpack, numpy", "g1_gr00t") {
+        return None;
+    }
+    let port =
+        (21_000 + (std::process::id() % 9_000) as u16 + delay_first.len() as u16 * 7).to_string();
+    let peer = Peer::start(
+        "gr00t_standin.py",
+        &["--port", &port, "--delay-first", delay_first],
+    );
+    Some((peer, format!("tcp://127.0.0.1:{port}")))
+}
+
+#[test]
+fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
+    let Some((peer, ep)) = server("0") else {
+        return;
+    };
+    let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
+    client.ping().unwrap();
+    let arm = RecordingArm {
+        state: vec![vec![0.0; 7]; 4],
+        chunks: Vec::new(),
+    };
+    let m = Gr00tManipulator::new(
+        client,
+        G1DataConfig::default(),
+        Box::new(StillCamera(0)),
+        arm,
+        2,
+    );
+    let mut skills = G1Skills::new(
+        Arc::new(Recorder::new()),
+        Arc::new(ManualClock::new()),
+        Box::new(Mute),
+        PresetTable::default(),
+        0.5,
+    )
+    .with_manipulator(Box::new(m));
+    let o = skills.manipulate("Pick up the water bottle").unwrap();
+    assert!(o.success, "{o:?}");
+    let log = peer.wait_entries(3);
+    assert_eq!(log[0]["endpoint"], "ping");
+    for e in &log[1..3] {
+        assert_eq!(e["endpoint"], "get_action");
+        assert!(e["error"].is_null(), "{e}");
+        assert_eq!(e["task"], "Pick up the water bottle");
+        assert_eq!(e["video_shape"], serde_json::json!([1, 48, 64, 3]));
+    }
+}
+
+#[test]
+fn chunks_are_checked_and_errors_come_back_as_errors() {
+    let Some((_peer, ep)) = server("0.0") else {
+        return;
+    };
+    let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
+    let config = G1DataConfig::default();
+    let obs = ego_g1::Observation {
+        image: image::RgbImage::new(32, 24),
+        state: vec![vec![0.1; 7]; 4],
+        task: "Grab the red apple".into(),
+    };
+    let chunk = client.get_action(&config, &obs).unwrap();
+    assert_eq!(chunk.parts.len(), 4);
+    let (rows, cols, data) = &chunk.parts["action.left_arm"];
+    assert_eq!((*rows, *cols, data.len()), (16, 7, 112));
+    assert!(
+        (data[1] - (1.0 + 0.01)).abs() < 1e-6,
+        "values survive .npy: {}",
+        data[1]
+    );
+    // A wrong width is refused by the server, which answers {"error": ...}.
+    let bad = ego_g1::Observation {
+        state: vec![vec![0.1; 6]; 4],
+        ..obs
+    };
+    let wide = G1DataConfig {
+        state: config.state.iter().map(|(k, _)| (k.clone(), 6)).collect(),
+        ..config.clone()
+    };
+    let e = client.get_action(&wide, &bad).unwrap_err().to_string();
+    assert!(
+        e.contains("server error") && e.contains("state.left_arm"),
+        "{e}"
+    );
+    // And a reply with a different horizon is refused by the client.
+    let long = G1DataConfig {
+        horizon: 8,
+        ..config
+    };
+    let obs = ego_g1::Observation {
+        image: image::RgbImage::new(32, 24),
+        state: vec![vec![0.1; 7]; 4],
+        task: "Grab the red apple".into(),
+    };
+    let e = client.get_action(&long, &obs).unwrap_err().to_string();
+    assert!(e.contains("expected [8, 7]"), "{e}");
+}
+
+#[test]
+fn a_timeout_recreates_the_socket_and_the_next_call_works() {
+    let Some((_peer, ep)) = server("1.5") else {
+        return;
+    };
+    let mut client = Gr00tClient::new(&ep, 0.5).unwrap();
+    let e = client.ping().unwrap_err().to_string();
+    assert!(e.contains("no reply within"), "{e}");
+    assert_eq!(client.recreated(), 1);
+    let mut ok = false;
+    for _ in 0..10 {
+        if client.ping().is_ok() {
+            ok = true;
+            break;
+        }
+    }
+    assert!(ok, "a fresh REQ socket gets answers again");
+}
