@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use common::{Peer, have_python};
 use ego_g1::{
-    BodyConfig, DdsRpc, G1Body, Loco, NoHead, Rpc, SystemClock, arm_action, call_ok,
-    g1_executor_config,
+    BodyConfig, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, SystemClock, VoiceService, arm_action,
+    call_ok, g1_executor_config,
 };
 use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause};
 use serde_json::json;
@@ -69,10 +69,10 @@ impl Skills for NoSkills {
 
 #[test]
 fn every_request_reaches_the_standin_well_formed_and_is_answered() {
-    let Some(peer) = standin(21, &["--services", "sport,arm"]) else {
+    let Some(peer) = standin(21, &["--services", "sport,arm,voice"]) else {
         return;
     };
-    let rpc = connect(21, &["sport", "arm"]);
+    let rpc = connect(21, &["sport", "arm", "voice"]);
     let mut b = body(Arc::clone(&rpc));
     b.enable().unwrap();
     // A plan through the executor with the G1 profile: sliced SetVelocity, then StopMove.
@@ -95,6 +95,11 @@ fn every_request_reaches_the_standin_well_formed_and_is_answered() {
     while let Err(e) = call_ok(rpc.as_ref(), &arm_action(26), 0.3) {
         assert!(t.elapsed() < Duration::from_secs(10), "arm: {e}");
     }
+    let mut voice = VoiceService::new(Arc::clone(&rpc) as Arc<dyn Rpc>, 0, 0.3);
+    let t = Instant::now();
+    while let Err(e) = voice.say("Where is the kitchen?") {
+        assert!(t.elapsed() < Duration::from_secs(10), "voice: {e}");
+    }
     // The continuous mode is refused by the stand-in (and never sent by the body).
     let e = call_ok(
         rpc.as_ref(),
@@ -104,7 +109,7 @@ fn every_request_reaches_the_standin_well_formed_and_is_answered() {
     .unwrap_err();
     assert!(e.to_string().contains("3204"), "{e}");
 
-    let log = peer.wait_entries(report.commands + 4);
+    let log = peer.wait_entries(report.commands + 5);
     let (good, bad): (Vec<_>, Vec<_>) = log.iter().partition(|e| e["error"].is_null());
     assert_eq!(
         bad.len(),
@@ -144,6 +149,10 @@ fn every_request_reaches_the_standin_well_formed_and_is_answered() {
         (arm["api_id"].as_i64(), &arm["parameter"]),
         (Some(7106), &json!({"action_id": 26}))
     );
+    let tts = good.iter().find(|e| e["service"] == "voice").unwrap();
+    assert_eq!(tts["topic"], "rt/api/voice/request");
+    assert_eq!(tts["api_id"], 1001);
+    assert_eq!(tts["parameter"]["text"], "Where is the kitchen?");
     let mut ids: Vec<_> = log.iter().map(|e| e["id"].as_i64().unwrap()).collect();
     ids.dedup();
     assert_eq!(ids.len(), log.len(), "request ids are unique");
