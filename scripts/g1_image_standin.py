@@ -18,7 +18,7 @@ import zmq
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--jpeg", required=True)
-    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--port", type=int, default=0, help="0: any free port, printed after ready")
     ap.add_argument("--prefix", action="store_true")
     ap.add_argument("--count", type=int, default=100)
     ap.add_argument("--rate", type=float, default=30.0)
@@ -26,8 +26,12 @@ def main():
     args = ap.parse_args()
     jpeg = open(args.jpeg, "rb").read()
     sock = zmq.Context().socket(zmq.PUB)
-    sock.bind(f"tcp://127.0.0.1:{args.port}")
-    print("ready", flush=True)
+    if args.port == 0:
+        port = sock.bind_to_random_port("tcp://127.0.0.1")
+    else:
+        port = args.port
+        sock.bind(f"tcp://127.0.0.1:{port}")
+    print(f"ready {port}", flush=True)
     for i in range(args.count):
         msg = struct.pack("<dI", time.time(), 1000 + i) + jpeg if args.prefix else jpeg
         sock.send(msg)

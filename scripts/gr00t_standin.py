@@ -62,14 +62,18 @@ def check(obs):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--port", type=int, default=0, help="0: any free port, printed after ready")
     ap.add_argument("--log", required=True)
     ap.add_argument("--delay-first", type=float, default=0.0)
     args = ap.parse_args()
     sock = zmq.Context().socket(zmq.REP)
-    sock.bind(f"tcp://127.0.0.1:{args.port}")
+    if args.port == 0:
+        port = sock.bind_to_random_port("tcp://127.0.0.1")
+    else:
+        port = args.port
+        sock.bind(f"tcp://127.0.0.1:{port}")
     log = open(args.log, "a", buffering=1)
-    print("ready", flush=True)
+    print(f"ready {port}", flush=True)
     n = 0
     while True:
         req = msgpack.unpackb(sock.recv(), object_hook=decode)

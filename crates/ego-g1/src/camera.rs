@@ -61,51 +61,59 @@ struct Latest {
     count: u64,
 }
 
-/// Frames from the G1 image server (`tcp://<robot>:5555`).
-pub struct ImageServerCamera {
-    endpoint: String,
+/// The newest frame of a source that runs on its own thread, and the stale
+/// and first-frame checks every camera here shares.
+#[derive(Clone)]
+pub(crate) struct FrameStore {
+    name: String,
     clock: Arc<dyn Clock>,
     latest: Arc<Mutex<Latest>>,
     max_age_s: f64,
     first_frame_s: f64,
 }
 
-impl ImageServerCamera {
-    /// Subscribes to `endpoint` on a background thread. `capture` fails when
-    /// the newest frame is older than `max_age_s`; it waits up to
-    /// `first_frame_s` for the first one.
-    pub fn connect(
-        endpoint: &str,
+impl FrameStore {
+    pub(crate) fn new(
+        name: &str,
         clock: Arc<dyn Clock>,
         max_age_s: f64,
         first_frame_s: f64,
-    ) -> Result<ImageServerCamera> {
-        let latest: Arc<Mutex<Latest>> = Arc::default();
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .map_err(|e| Error::Zmq {
-                what: "runtime",
-                endpoint: endpoint.into(),
-                message: e.to_string(),
-            })?;
-        let (ep, shared, c) = (
-            endpoint.to_string(),
-            Arc::clone(&latest),
-            Arc::clone(&clock),
-        );
-        std::thread::spawn(move || rt.block_on(receive(ep, shared, c)));
-        Ok(ImageServerCamera {
-            endpoint: endpoint.into(),
+    ) -> FrameStore {
+        FrameStore {
+            name: name.into(),
             clock,
-            latest,
+            latest: Arc::default(),
             max_age_s,
             first_frame_s,
-        })
+        }
     }
 
-    /// Frames received so far.
-    pub fn received(&self) -> u64 {
+    pub(crate) fn now(&self) -> f64 {
+        self.clock.now()
+    }
+
+    /// Stores a frame received at `t` (the source's id when it has one).
+    pub(crate) fn publish(&self, id: Option<u64>, t: f64, image: image::RgbImage) {
+        let mut l = self.latest.lock().unwrap_or_else(PoisonError::into_inner);
+        l.count += 1;
+        tracing::trace!(frame = l.count, camera = %self.name, "camera frame");
+        l.frame = Some(Frame {
+            id: id.unwrap_or(l.count),
+            t,
+            image: Arc::new(image),
+        });
+        l.error = None;
+    }
+
+    /// Records why the source has no new frame.
+    pub(crate) fn set_error(&self, e: String) {
+        self.latest
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .error = Some(e);
+    }
+
+    fn received(&self) -> u64 {
         self.latest
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
@@ -114,66 +122,13 @@ impl ImageServerCamera {
 
     fn fail(&self, message: String) -> ego_runtime::Error {
         Error::Camera {
-            endpoint: self.endpoint.clone(),
+            endpoint: self.name.clone(),
             message,
         }
         .into()
     }
-}
 
-async fn receive(endpoint: String, latest: Arc<Mutex<Latest>>, clock: Arc<dyn Clock>) {
-    let set_error = |e: String| {
-        latest.lock().unwrap_or_else(PoisonError::into_inner).error = Some(e);
-    };
-    let mut sock = zeromq::SubSocket::new();
-    if let Err(e) = sock.connect(&endpoint).await {
-        return set_error(format!("connect: {e}"));
-    }
-    if let Err(e) = sock.subscribe("").await {
-        return set_error(format!("subscribe: {e}"));
-    }
-    loop {
-        let msg = match sock.recv().await {
-            Ok(m) => m,
-            Err(e) => {
-                set_error(format!("receive: {e}"));
-                tokio::time::sleep(Duration::from_millis(50)).await;
-                continue;
-            }
-        };
-        let t = clock.now();
-        let bytes: Vec<u8> = msg
-            .into_vec()
-            .iter()
-            .flat_map(|b| b.iter().copied())
-            .collect();
-        let decoded = parse_image_message(&bytes).and_then(|m| {
-            let img = image::load_from_memory_with_format(m.jpeg, image::ImageFormat::Jpeg)
-                .map_err(|e| Error::Camera {
-                    endpoint: endpoint.clone(),
-                    message: format!("bad JPEG: {e}"),
-                })?;
-            Ok((m.frame_id, img.to_rgb8()))
-        });
-        let mut l = latest.lock().unwrap_or_else(PoisonError::into_inner);
-        match decoded {
-            Ok((id, img)) => {
-                l.count += 1;
-                tracing::trace!(frame = l.count, "camera frame");
-                l.frame = Some(Frame {
-                    id: id.map_or(l.count, u64::from),
-                    t,
-                    image: Arc::new(img),
-                });
-                l.error = None;
-            }
-            Err(e) => l.error = Some(e.to_string()),
-        }
-    }
-}
-
-impl Camera for ImageServerCamera {
-    fn capture(&mut self) -> ego_runtime::Result<Frame> {
+    pub(crate) fn capture(&self) -> ego_runtime::Result<Frame> {
         let start = self.clock.now();
         loop {
             let (frame, error) = {
@@ -205,6 +160,110 @@ impl Camera for ImageServerCamera {
     }
 }
 
+/// Frames from the G1 image server (`tcp://<robot>:5555`).
+pub struct ImageServerCamera {
+    store: FrameStore,
+}
+
+impl ImageServerCamera {
+    /// Subscribes to `endpoint` on a background thread. `capture` fails when
+    /// the newest frame is older than `max_age_s`; it waits up to
+    /// `first_frame_s` for the first one.
+    pub fn connect(
+        endpoint: &str,
+        clock: Arc<dyn Clock>,
+        max_age_s: f64,
+        first_frame_s: f64,
+    ) -> Result<ImageServerCamera> {
+        let store = FrameStore::new(endpoint, clock, max_age_s, first_frame_s);
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| Error::Zmq {
+                what: "runtime",
+                endpoint: endpoint.into(),
+                message: e.to_string(),
+            })?;
+        let (ep, shared) = (endpoint.to_string(), store.clone());
+        std::thread::spawn(move || rt.block_on(receive(ep, shared)));
+        Ok(ImageServerCamera { store })
+    }
+
+    /// Frames received so far.
+    pub fn received(&self) -> u64 {
+        self.store.received()
+    }
+}
+
+async fn receive(endpoint: String, store: FrameStore) {
+    let mut sock = zeromq::SubSocket::new();
+    if let Err(e) = sock.connect(&endpoint).await {
+        return store.set_error(format!("connect: {e}"));
+    }
+    if let Err(e) = sock.subscribe("").await {
+        return store.set_error(format!("subscribe: {e}"));
+    }
+    loop {
+        let msg = match sock.recv().await {
+            Ok(m) => m,
+            Err(e) => {
+                store.set_error(format!("receive: {e}"));
+                tokio::time::sleep(Duration::from_millis(50)).await;
+                continue;
+            }
+        };
+        let t = store.now();
+        let bytes: Vec<u8> = msg
+            .into_vec()
+            .iter()
+            .flat_map(|b| b.iter().copied())
+            .collect();
+        let decoded = parse_image_message(&bytes).and_then(|m| {
+            let img = image::load_from_memory_with_format(m.jpeg, image::ImageFormat::Jpeg)
+                .map_err(|e| Error::Camera {
+                    endpoint: endpoint.clone(),
+                    message: format!("bad JPEG: {e}"),
+                })?;
+            Ok((m.frame_id, img.to_rgb8()))
+        });
+        match decoded {
+            Ok((id, img)) => store.publish(id.map(u64::from), t, img),
+            Err(e) => store.set_error(e.to_string()),
+        }
+    }
+}
+
+/// YUYV 4:2:2 (a UVC camera's usual format) to RGB, BT.601 limited range.
+pub fn yuyv_to_rgb(yuyv: &[u8], width: u32, height: u32) -> Option<image::RgbImage> {
+    let n = (width as usize) * (height as usize);
+    if !width.is_multiple_of(2) || yuyv.len() < n * 2 {
+        return None;
+    }
+    let mut rgb = Vec::with_capacity(n * 3);
+    let px = |y: u8, u: u8, v: u8| {
+        let c = f32::from(y) - 16.0;
+        let d = f32::from(u) - 128.0;
+        let e = f32::from(v) - 128.0;
+        let k = |x: f32| x.round().clamp(0.0, 255.0) as u8;
+        [
+            k(1.164 * c + 1.596 * e),
+            k(1.164 * c - 0.392 * d - 0.813 * e),
+            k(1.164 * c + 2.017 * d),
+        ]
+    };
+    for q in yuyv[..n * 2].chunks_exact(4) {
+        rgb.extend_from_slice(&px(q[0], q[1], q[3]));
+        rgb.extend_from_slice(&px(q[2], q[1], q[3]));
+    }
+    image::RgbImage::from_raw(width, height, rgb)
+}
+
+impl Camera for ImageServerCamera {
+    fn capture(&mut self) -> ego_runtime::Result<Frame> {
+        self.store.capture()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,5 +283,13 @@ mod tests {
         );
         assert!(parse_image_message(b"not an image").is_err());
         assert!(parse_image_message(&[]).is_err());
+    }
+
+    #[test]
+    fn yuyv_grey_and_bounds() {
+        let img = yuyv_to_rgb(&[126, 128, 126, 128], 2, 1).unwrap();
+        assert_eq!(img.get_pixel(0, 0).0, [128, 128, 128]);
+        assert!(yuyv_to_rgb(&[0; 3], 2, 1).is_none());
+        assert!(yuyv_to_rgb(&[0; 12], 3, 1).is_none());
     }
 }

@@ -18,6 +18,8 @@ mod profile;
 mod rpc;
 mod skills;
 mod speech;
+#[cfg(feature = "v4l2")]
+mod v4l2cam;
 
 pub use self::api::{
     API_ARM_EXECUTE_ACTION, API_GET_FSM_ID, API_SET_ARM_TASK, API_SET_FSM_ID, API_SET_STAND_HEIGHT,
@@ -27,7 +29,7 @@ pub use self::api::{
 };
 pub use self::arm::{ArmHand, Gr00tManipulator, RecordingArm};
 pub use self::body::{BodyConfig, G1Body};
-pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message};
+pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message, yuyv_to_rgb};
 pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
 pub use self::error::{Error, Result};
@@ -39,3 +41,5 @@ pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
 pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};
 pub use self::skills::{G1Skills, Manipulator};
 pub use self::speech::{Espeak, Mute, Speaker, VoiceService};
+#[cfg(feature = "v4l2")]
+pub use self::v4l2cam::V4l2Camera;

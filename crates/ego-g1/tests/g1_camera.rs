@@ -21,28 +21,26 @@ fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
     image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([x as u8 * 4, y as u8 * 5, 128]))
         .save(&path)
         .unwrap();
-    let p = common::free_port().to_string();
     let peer = Peer::start(
         "g1_image_standin.py",
         &[
             "--jpeg",
             path.to_str().unwrap(),
-            "--port",
-            &p,
             "--prefix",
             "--count",
-            "15",
+            "30",
             "--rate",
             "30",
         ],
     );
+    let p = peer.port();
     let clock = Arc::new(SystemClock::new());
     let mut cam =
         ImageServerCamera::connect(&format!("tcp://127.0.0.1:{p}"), clock, 0.3, 5.0).unwrap();
     let f = cam.capture().unwrap();
     assert_eq!((f.image.width(), f.image.height()), (64, 48));
     assert!(f.id >= 1000, "the server's frame id: {}", f.id);
-    // The server sends 15 frames in 0.5 s and exits: the camera goes stale.
+    // The server sends 30 frames in 1 s and exits: the camera goes stale.
     let t = Instant::now();
     let err = loop {
         match cam.capture() {

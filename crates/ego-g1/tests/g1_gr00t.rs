@@ -30,13 +30,9 @@ fn server(delay_first: &str) -> Option<(Peer, String)> {
     if !have_python("zmq, msgpack, numpy", "g1_gr00t") {
         return None;
     }
-    let port =
-        (21_000 + (std::process::id() % 9_000) as u16 + delay_first.len() as u16 * 7).to_string();
-    let peer = Peer::start(
-        "gr00t_standin.py",
-        &["--port", &port, "--delay-first", delay_first],
-    );
-    Some((peer, format!("tcp://127.0.0.1:{port}")))
+    let peer = Peer::start("gr00t_standin.py", &["--delay-first", delay_first]);
+    let ep = format!("tcp://127.0.0.1:{}", peer.port());
+    Some((peer, ep))
 }
 
 #[test]

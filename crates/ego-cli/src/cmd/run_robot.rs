@@ -40,7 +40,8 @@ pub struct RobotArgs {
     /// Arm the body: without it every motion command is refused.
     #[arg(long)]
     pub enable: bool,
-    /// The G1 image server, e.g. <tcp://192.168.123.164:5555>.
+    /// The G1 image server, e.g. <tcp://192.168.123.164:5555>, or a V4L2 device
+    /// (/dev/video0; needs a build with `--features v4l2`).
     #[arg(long, value_name = "URL")]
     pub camera: Option<String>,
     /// A device or file the head's pitch targets are written to (JSON lines); none: Look is a no-op.
@@ -248,8 +249,7 @@ impl RobotArgs {
             eprintln!("the body is disarmed (no --enable): motion commands will be refused");
         }
         let config = self.agent_config(agent, policy.decide_timeout);
-        let mut camera =
-            ImageServerCamera::connect(endpoint, Arc::clone(&clock), config.max_frame_age_s, 5.0)?;
+        let mut camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
         let mut skills = G1Skills::new(
             Arc::clone(&rpc),
             clock,
@@ -262,7 +262,7 @@ impl RobotArgs {
             instruction,
             &mut AgentIo {
                 body: &mut body,
-                camera: &mut camera,
+                camera: camera.as_mut(),
                 skills: &mut skills,
             },
             &mut |s| {
@@ -283,4 +283,31 @@ impl RobotArgs {
         println!("end: {}", record.end);
         Ok(())
     }
+}
+
+fn open_camera(
+    source: &str,
+    clock: &Arc<dyn Clock>,
+    max_age_s: f64,
+) -> anyhow::Result<Box<dyn ego_runtime::Camera>> {
+    if source.starts_with("/dev/") {
+        #[cfg(feature = "v4l2")]
+        return Ok(Box::new(ego_g1::V4l2Camera::open(
+            source,
+            640,
+            480,
+            Arc::clone(clock),
+            max_age_s,
+        )?));
+        #[cfg(not(feature = "v4l2"))]
+        bail!(
+            "--camera {source}: this egoactor was built without V4L2 (cargo build --features v4l2)"
+        );
+    }
+    Ok(Box::new(ImageServerCamera::connect(
+        source,
+        Arc::clone(clock),
+        max_age_s,
+        5.0,
+    )?))
 }

@@ -37,19 +37,12 @@ pub fn have_python(modules: &str, test: &str) -> bool {
     ok
 }
 
-/// A loopback TCP port that was free a moment ago.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// A peer process, killed and reaped on drop.
 pub struct Peer {
     child: Child,
     pub log: PathBuf,
+    /// The peer's "ready [PORT]" line.
+    pub ready: String,
     _dir: tempfile::TempDir,
 }
 
@@ -71,12 +64,22 @@ impl Peer {
         BufReader::new(child.stdout.take().unwrap())
             .read_line(&mut line)
             .unwrap();
-        assert_eq!(line.trim(), "ready", "{script} did not start");
+        assert!(line.starts_with("ready"), "{script} did not start");
         Peer {
             child,
             log,
+            ready: line.trim().to_string(),
             _dir: dir,
         }
+    }
+
+    /// The port after "ready", for peers that bind any free port.
+    pub fn port(&self) -> u16 {
+        self.ready
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse().ok())
+            .unwrap()
     }
 
     /// The JSON lines the peer logged.
