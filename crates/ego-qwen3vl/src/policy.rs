@@ -119,3 +119,12 @@ impl Policy for NativePolicy {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn native_policy_can_be_boxed_for_the_runner() {
+        fn send<T: Send>() {}
+        send::<super::NativePolicy>();
+    }
+}

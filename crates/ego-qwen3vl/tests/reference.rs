@@ -297,3 +297,50 @@ fn adapters_with_dora_or_for_another_base_are_refused() {
         "{e}"
     );
 }
+
+#[test]
+fn a_4_57_config_loads_the_same_model() {
+    let d = edited_copy("config-4-57", |d| {
+        std::fs::copy(data().join("config_4_57.json"), d.join("config.json")).unwrap();
+    });
+    let mut e = Engine::load(&d, &LoadOptions::default()).unwrap();
+    let p = e.prepare(&messages(&reference())).unwrap();
+    let want: Vec<f32> = tensors()["logits_base"].to_vec1().unwrap();
+    let got = e.first_logits(&p).unwrap();
+    let err = got
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(err <= 1e-3, "max abs err {err}");
+}
+
+#[test]
+fn seeded_sampling_repeats_and_stops_within_the_budget() {
+    let r = reference();
+    let mut e = engine(true);
+    let m = messages(&r);
+    let options = GenerateOptions {
+        max_new_tokens: 12,
+        temperature: 0.9,
+        top_p: 0.95,
+        top_k: 50,
+        seed: 42,
+        stop_at_eos: true,
+    };
+    let a = e.generate(&m, &options).unwrap();
+    let b = e.generate(&m, &options).unwrap();
+    assert_eq!(a.tokens, b.tokens);
+    assert!(a.tokens.len() <= 12);
+    assert!(a.tokens.iter().all(|t| !e.stop_ids().contains(t)));
+    let c = e
+        .generate(
+            &m,
+            &GenerateOptions {
+                seed: 43,
+                ..options
+            },
+        )
+        .unwrap();
+    assert!(c.tokens.len() <= 12);
+}
