@@ -108,3 +108,135 @@ fn the_sim_path_still_needs_its_suite_and_the_robot_path_its_inputs() {
     ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown --robot"));
 }
+
+/// A python peer from scripts/, ended on drop.
+struct Peer(std::process::Child);
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn have_python(modules: &str) -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        let msg = format!(
+            "a_robot_episode_on_loopback: skipped: python3 with `{modules}` is not installed (bash .ci/run installs it)"
+        );
+        assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
+        println!("{msg}");
+    }
+    ok
+}
+
+fn start(script: &str, args: &[&str]) -> (Peer, String) {
+    use std::io::BufRead;
+    let scripts = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts");
+    let mut child = Command::new("python3")
+        .arg(scripts.join(script))
+        .args(args)
+        .env(
+            "CYCLONEDDS_URI",
+            r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface autodetermine="true" multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"#,
+        )
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    assert!(line.starts_with("ready"), "{script} did not start");
+    (Peer(child), line.trim().to_string())
+}
+
+#[test]
+fn a_robot_episode_on_loopback() {
+    if !have_python("cyclonedds, zmq") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (jpeg, log, replay) = (
+        dir.join("f.jpg"),
+        dir.join("dds.jsonl"),
+        dir.join("replay.txt"),
+    );
+    image::RgbImage::new(64, 48).save(&jpeg).unwrap();
+    std::fs::write(&replay, "Move forward 0.10 meters; Say hi to the boy\n").unwrap();
+    let (_dds, _) = start(
+        "g1_standin.py",
+        &["--domain", "31", "--log", log.to_str().unwrap()],
+    );
+    let (_cam, ready) = start(
+        "g1_image_standin.py",
+        &[
+            "--jpeg",
+            jpeg.to_str().unwrap(),
+            "--count",
+            "3000",
+            "--rate",
+            "30",
+        ],
+    );
+    let port = ready.split_whitespace().nth(1).unwrap();
+    let t = std::time::Instant::now();
+    let out = egoactor(&[
+        "run",
+        "--robot",
+        "g1",
+        "--domain",
+        "31",
+        "--enable",
+        "--camera",
+        &format!("tcp://127.0.0.1:{port}"),
+        "--speech",
+        "none",
+        "--policy",
+        &format!("replay:{}", replay.display()),
+        "--instruction",
+        "Greet the boy",
+    ]);
+    println!(
+        "egoactor run --robot g1: {:.2} s",
+        t.elapsed().as_secs_f64()
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "stdout: {stdout}\nstderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("end: terminal action"), "{stdout}");
+    let requests: Vec<Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert!(
+        requests.iter().all(|r| r["error"].is_null()),
+        "{requests:?}"
+    );
+    assert!(
+        requests
+            .iter()
+            .any(|r| r["api_id"] == 7105 && r["parameter"]["velocity"][0].as_f64().unwrap() > 0.0)
+    );
+    assert!(
+        requests
+            .iter()
+            .any(|r| r["service"] == "arm" && r["parameter"] == json!({"action_id": 26}))
+    );
+    let last = requests.last().unwrap();
+    assert_eq!(
+        last["parameter"],
+        json!({"velocity": [0.0, 0.0, 0.0], "duration": 1.0}),
+        "stopped at the end"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -235,8 +235,7 @@ impl RobotArgs {
         let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
         let dds = DdsRpc::new(self.domain, &[self.loco_service.as_str(), "arm", "voice"])?;
         let rpc: Arc<dyn Rpc> = Arc::new(dds);
-        // Discovery: the first replies come after the participants have met.
-        std::thread::sleep(std::time::Duration::from_secs(2));
+        wait_for_robot(rpc.as_ref(), &self.loco_service)?;
         let mut body = G1Body::new(
             Arc::clone(&rpc),
             Arc::clone(&clock),
@@ -310,4 +309,20 @@ fn open_camera(
         max_age_s,
         5.0,
     )?))
+}
+
+/// Discovery: requests written before the participants have met are lost, so
+/// probe with `GetFsmId` until one is answered (15 s at most).
+fn wait_for_robot(rpc: &dyn Rpc, service: &str) -> anyhow::Result<()> {
+    let probe = ego_g1::Loco::new(service).get_fsm();
+    let start = std::time::Instant::now();
+    loop {
+        match rpc.call(&probe, 0.5) {
+            Ok(_) => return Ok(()),
+            Err(e) if start.elapsed().as_secs_f64() > 15.0 => {
+                bail!("no answer from the G1's `{service}` service in 15 s: {e}")
+            }
+            Err(_) => {}
+        }
+    }
 }
