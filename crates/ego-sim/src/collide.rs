@@ -65,7 +65,7 @@ impl Shape {
     /// Signed distance from a point to the shape (negative inside).
     pub(crate) fn distance(&self, x: f64, y: f64) -> f64 {
         match *self {
-            Shape::Circle { cx, cy, r } => (x - cx).hypot(y - cy) - r,
+            Shape::Circle { cx, cy, r } => ((x - cx) * (x - cx) + (y - cy) * (y - cy)).sqrt() - r,
             Shape::Rect {
                 cx,
                 cy,
@@ -78,7 +78,9 @@ impl Shape {
                 let dy = y - cy;
                 let lx = (dx * cos + dy * sin).abs() - hx;
                 let ly = (-dx * sin + dy * cos).abs() - hy;
-                let outside = lx.max(0.0).hypot(ly.max(0.0));
+                let (ox, oy) = (lx.max(0.0), ly.max(0.0));
+                // sqrt of squares, not hypot: no overflow at metre scales, and much faster.
+                let outside = (ox * ox + oy * oy).sqrt();
                 outside + lx.max(ly).min(0.0)
             }
         }
