@@ -101,7 +101,7 @@ pub struct Response {
 
 type Writer = DataWriter<Request, CDRSerializerAdapter<Request>>;
 type Reader = DataReader<Response, CDRDeserializerAdapter<Response>>;
-type Pending = Arc<Mutex<HashMap<i64, Sender<Reply>>>>;
+type Pending = Arc<Mutex<HashMap<i64, Sender<(i64, Reply)>>>>;
 
 /// RPC clients for some services on one DDS domain.
 pub struct DdsRpc {
@@ -236,10 +236,13 @@ fn spawn_dispatch(mut readers: Vec<Reader>, pending: Pending, quit: Arc<AtomicBo
                         .unwrap_or_else(PoisonError::into_inner)
                         .remove(&id);
                     if let Some(tx) = waiter {
-                        let _ = tx.send(Reply {
-                            code: resp.header.status.code,
-                            data: resp.data,
-                        });
+                        let _ = tx.send((
+                            resp.header.identity.api_id,
+                            Reply {
+                                code: resp.header.status.code,
+                                data: resp.data,
+                            },
+                        ));
                     } else {
                         tracing::trace!(id, "reply for no pending request");
                     }
@@ -275,7 +278,14 @@ impl Rpc for DdsRpc {
         }
         let wait = Duration::from_secs_f64(timeout_s.clamp(0.0, 3600.0));
         match rx.recv_timeout(wait) {
-            Ok(reply) => Ok(reply),
+            // As unitree_sdk2's client does: a reply for another api is an error (3105).
+            Ok((api_id, reply)) if api_id != req.api_id => Err(Error::BadReply {
+                service: req.service.clone(),
+                api_id: req.api_id,
+                data: reply.data,
+                message: format!("the reply is for api {api_id} (code 3105, api id mismatch)"),
+            }),
+            Ok((_, reply)) => Ok(reply),
             Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
                 self.pending
                     .lock()
