@@ -142,7 +142,7 @@ fn start(script: &str, args: &[&str]) -> (Peer, String) {
         .args(args)
         .env(
             "CYCLONEDDS_URI",
-            r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface autodetermine="true" multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"#,
+            r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface autodetermine="true" multicast="false"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><SPDPInterval>200ms</SPDPInterval><ParticipantIndex>auto</ParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"#,
         )
         .stdout(std::process::Stdio::piped())
         .spawn()
@@ -193,6 +193,8 @@ fn a_robot_episode_on_loopback() {
         "--domain",
         "31",
         "--enable",
+        "--rpc-timeout",
+        "1.0",
         "--camera",
         &format!("tcp://127.0.0.1:{port}"),
         "--speech",

@@ -49,7 +49,11 @@ fn body(rpc: Arc<DdsRpc>) -> G1Body {
         rpc,
         Arc::new(SystemClock::new()),
         Box::new(NoHead),
-        BodyConfig::default(),
+        // Generous for a loaded 2-core CI machine; the robot default is 0.25 s.
+        BodyConfig {
+            rpc_timeout_s: 1.0,
+            ..BodyConfig::default()
+        },
     )
     .unwrap()
 }

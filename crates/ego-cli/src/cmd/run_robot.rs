@@ -53,6 +53,9 @@ pub struct RobotArgs {
     /// Preset table (TOML, `[[preset.<id>]]` steps) replacing the default one.
     #[arg(long, value_name = "FILE")]
     pub presets: Option<PathBuf>,
+    /// How long to wait for each reply from the robot, seconds; a later reply stops the body.
+    #[arg(long, default_value_t = 0.25)]
+    pub rpc_timeout: f64,
     /// Largest walking speed on the robot, m/s.
     #[arg(long, default_value_t = ego_g1::G1_MAX_SPEED)]
     pub max_speed: f64,
@@ -86,6 +89,7 @@ impl RobotArgs {
         for (name, v, cap) in [
             ("--max-speed", self.max_speed, 1.0),
             ("--max-yaw-rate", self.max_yaw_rate, 1.5),
+            ("--rpc-timeout", self.rpc_timeout, 5.0),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= cap) {
                 bail!("{name} {v} must be in (0, {cap}]");
@@ -125,6 +129,7 @@ impl RobotArgs {
     fn body_config(&self) -> BodyConfig {
         BodyConfig {
             service: self.loco_service.clone(),
+            rpc_timeout_s: self.rpc_timeout,
             ..BodyConfig::default()
         }
     }
