@@ -33,7 +33,7 @@ pub struct BodyConfig {
     pub state_max_age_s: f64,
     /// How often the FSM mode is read while walking, seconds (default 1.0).
     pub fsm_check_s: f64,
-    /// FSM ids in which the robot walks (default 500, 501, 801).
+    /// FSM ids in which the robot walks (default 500 start, 501 walking).
     pub walking_fsm: Vec<i64>,
     /// How often the stop flag is checked while a slice runs, seconds (default 0.01).
     pub poll_s: f64,
@@ -48,7 +48,7 @@ impl Default for BodyConfig {
             rpc_timeout_s: 0.25,
             state_max_age_s: 0.5,
             fsm_check_s: 1.0,
-            walking_fsm: vec![FSM_START, 501, 801],
+            walking_fsm: vec![FSM_START, 501],
             poll_s: 0.01,
         }
     }
