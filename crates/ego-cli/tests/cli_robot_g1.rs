@@ -157,6 +157,14 @@ fn start(script: &str, args: &[&str]) -> (Peer, String) {
 
 #[test]
 fn a_robot_episode_on_loopback() {
+    // DDS discovery multicasts on every interface: only inside a network
+    // namespace of our own (bash .ci/run, scripts/test-in-netns.sh).
+    if std::env::var_os("EGO_G1_DDS_NETNS").is_none() {
+        let msg = "a_robot_episode_on_loopback: skipped: needs EGO_G1_DDS_NETNS=1 inside a network namespace (scripts/test-in-netns.sh)";
+        assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
+        println!("{msg}");
+        return;
+    }
     if !have_python("cyclonedds, zmq") {
         return;
     }

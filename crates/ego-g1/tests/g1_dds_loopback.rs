@@ -14,7 +14,7 @@ mod common;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::{Peer, have_python};
+use common::{Peer, dds_isolated, have_python};
 use ego_g1::{
     BodyConfig, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, SystemClock, VoiceService, arm_action,
     call_ok, g1_executor_config,
@@ -35,7 +35,7 @@ fn connect(domain: u16, services: &[&str]) -> Arc<DdsRpc> {
 }
 
 fn standin(domain: u16, extra: &[&str]) -> Option<Peer> {
-    if !have_python("cyclonedds", "g1_dds_loopback") {
+    if !dds_isolated("g1_dds_loopback") || !have_python("cyclonedds", "g1_dds_loopback") {
         return None;
     }
     let d = domain.to_string();

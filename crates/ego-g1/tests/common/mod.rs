@@ -19,6 +19,23 @@ pub fn scripts() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts")
 }
 
+/// Whether DDS tests may run here. rustdds announces itself by multicast on
+/// every non-loopback interface, so these tests run only inside a network
+/// namespace of their own (`.ci/run` and `scripts/test-in-netns.sh` make one
+/// and set `EGO_G1_DDS_NETNS=1`); elsewhere they print why and skip.
+pub fn dds_isolated(test: &str) -> bool {
+    let ok = std::env::var_os("EGO_G1_DDS_NETNS").is_some();
+    if !ok {
+        let msg = format!(
+            "{test}: skipped: DDS discovery multicasts on every interface; run inside a network \
+             namespace with scripts/test-in-netns.sh (bash .ci/run does)"
+        );
+        assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
+        println!("{msg}");
+    }
+    ok
+}
+
 /// Whether `python3 -c <import>` works; prints the skip reason if not.
 pub fn have_python(modules: &str, test: &str) -> bool {
     let ok = Command::new("python3")
