@@ -1,11 +1,13 @@
 //! Options shared by `egoactor run` and `egoactor bench`: the policy and the
 //! agent/executor settings.
 
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
-use ego_eval::PolicySpec;
+use ego_eval::{PolicySpec, SharedPolicy};
 use ego_policy::HttpConfig;
+use ego_qwen3vl::{GenerateOptions, NativePolicy};
 use ego_runtime::{AgentConfig, MotionMode};
 use ego_sim::NoiseMode;
 
@@ -13,8 +15,9 @@ use ego_sim::NoiseMode;
 #[derive(clap::Args, Debug)]
 pub struct PolicyArgs {
     /// oracle, stop, random, forward (always "Move forward 5.00 meters"),
-    /// replay:FILE (one decision per line), or http (an OpenAI-compatible
-    /// server: --endpoint and --model).
+    /// replay:FILE (one decision per line), http (an OpenAI-compatible
+    /// server: --endpoint and --model), or native (Qwen3-VL in this process:
+    /// --model-dir, optionally --lora).
     #[arg(long)]
     pub policy: String,
     /// Base URL of the server for `--policy http`, e.g. `http://127.0.0.1:8000/v1`.
@@ -32,6 +35,18 @@ pub struct PolicyArgs {
     /// Time budget of one decision, seconds (the body stops when it passes).
     #[arg(long, default_value_t = 30.0)]
     pub decide_timeout: f64,
+    /// Hugging Face Qwen3-VL checkpoint folder for `--policy native`.
+    #[arg(long, value_name = "DIR")]
+    pub model_dir: Option<PathBuf>,
+    /// PEFT adapter folder (low-rank weights) merged into `--model-dir`.
+    #[arg(long, value_name = "DIR")]
+    pub lora: Option<PathBuf>,
+    /// Most tokens one native decision may generate.
+    #[arg(long, default_value_t = 64)]
+    pub max_new_tokens: usize,
+    /// Run the native model on the CPU even when CUDA is available.
+    #[arg(long)]
+    pub cpu: bool,
 }
 
 impl PolicyArgs {
@@ -50,6 +65,25 @@ impl PolicyArgs {
             c.temperature = self.temperature;
             c.timeout = Duration::from_secs_f64(self.decide_timeout.max(0.1));
             return Ok(PolicySpec::Http(c));
+        }
+        if self.policy == "native" {
+            let dir = self
+                .model_dir
+                .as_deref()
+                .context("--policy native needs --model-dir DIR")?;
+            let engine = super::generate::load(dir, self.lora.as_deref(), self.cpu)?;
+            let options = GenerateOptions {
+                temperature: self.temperature,
+                max_new_tokens: self.max_new_tokens,
+                ..GenerateOptions::default()
+            };
+            let policy = NativePolicy::new(engine, options);
+            let name = format!("native:{}", dir.display());
+            return Ok(PolicySpec::Shared(SharedPolicy::new(
+                name,
+                self.temperature > 0.0,
+                Box::new(policy),
+            )));
         }
         Ok(PolicySpec::parse_simple(&self.policy)?)
     }

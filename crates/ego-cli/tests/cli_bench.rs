@@ -1,0 +1,159 @@
+//! CLI contract of `egoactor run` and `egoactor bench` on the simulator.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn egoactor(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_egoactor"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn bench_writes_the_report_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let o = egoactor(&[
+        "bench",
+        "--suite",
+        "manip,traverse",
+        "--policy",
+        "oracle",
+        "--episodes",
+        "2",
+        "--runs",
+        "2",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("| manip |"), "{}", text(&o.stdout));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["policy"], "oracle");
+    assert_eq!(
+        report["suites"]["manip"]["runs"].as_array().unwrap().len(),
+        2
+    );
+    assert_eq!(
+        report["suites"]["traverse"]["mean"]["success_at"]["1.0"],
+        1.0
+    );
+    for f in ["report.md", "success_vs_threshold.png"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let ep = dir.path().join("episodes/manip-0-0-run2");
+    assert!(ep.join("map.png").is_file());
+    let steps = std::fs::read_to_string(ep.join("steps.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(steps.lines().next().unwrap()).unwrap();
+    for key in [
+        "frame_id",
+        "raw",
+        "actions",
+        "segments",
+        "pose_before",
+        "pose_after",
+        "collisions",
+        "events",
+        "timings",
+    ] {
+        assert!(first.get(key).is_some(), "{key}");
+    }
+}
+
+#[test]
+fn bench_rejects_unknown_suites_and_policies() {
+    let o = egoactor(&[
+        "bench",
+        "--suite",
+        "kitchen",
+        "--policy",
+        "oracle",
+        "--out",
+        "/tmp/never",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o.stderr).contains("unknown suite `kitchen`"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = egoactor(&["bench", "--policy", "genius", "--out", "/tmp/never"]);
+    assert!(
+        text(&o.stderr).contains("unknown policy `genius`"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn run_prints_a_line_per_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let o = egoactor(&[
+        "run",
+        "--suite",
+        "hri-single",
+        "--episode",
+        "1",
+        "--policy",
+        "oracle",
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let s = text(&o.stdout);
+    assert!(s.lines().any(|l| l.starts_with("step  0")), "{s}");
+    assert!(s.contains("task success true"), "{s}");
+}
+
+#[test]
+fn the_native_policy_drives_the_closed_loop() {
+    // The tiny random-weight fixture writes gibberish: the loop must carry it
+    // through honestly (an NLA nobody can execute, or an unusable decision).
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../ego-qwen3vl/tests/data/tiny");
+    let dir = tempfile::tempdir().unwrap();
+    let o = egoactor(&[
+        "run",
+        "--suite",
+        "hri-single",
+        "--policy",
+        "native",
+        "--model-dir",
+        model.to_str().unwrap(),
+        "--max-steps",
+        "2",
+        "--max-new-tokens",
+        "8",
+        "--cpu",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let s = text(&o.stdout);
+    assert!(
+        s.contains("step  0") && s.contains("task success false"),
+        "{s}"
+    );
+    let o = egoactor(&[
+        "run",
+        "--suite",
+        "hri-single",
+        "--policy",
+        "native",
+        "--out",
+        "/tmp/never",
+    ]);
+    assert!(
+        text(&o.stderr).contains("--model-dir"),
+        "{}",
+        text(&o.stderr)
+    );
+}
