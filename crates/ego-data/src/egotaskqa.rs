@@ -193,16 +193,7 @@ fn units(config: &EgoTaskQaConfig) -> Result<Vec<(String, Unit)>> {
                 ));
             };
             actions.sort_by_key(|a| (a.start, a.end));
-            let id: String = format!("{video}-{person}")
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
+            let id: String = crate::files::unit_id(&format!("{video}-{person}"));
             out.push((
                 id,
                 Unit {

@@ -156,16 +156,7 @@ fn units(config: &VlnceConfig) -> Result<Vec<(String, Unit)>> {
                 ),
             ));
         }
-        let unit: String = format!("ep{id}")
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
+        let unit: String = crate::files::unit_id(&format!("ep{id}"));
         out.push((
             unit,
             Unit {
