@@ -8,7 +8,12 @@ mod cmd;
 
 /// EgoActor: ground natural-language instructions into humanoid actions.
 #[derive(Parser)]
-#[command(name = "egoactor", version, about, propagate_version = true)]
+#[command(
+    name = "egoactor",
+    version,
+    about = "EgoActor: ground natural-language instructions into humanoid robot actions, from egocentric RGB",
+    propagate_version = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -26,7 +31,7 @@ enum Command {
     SampleIndices(cmd::sample_indices::Args),
     /// Ask an OpenAI-compatible server for the next actions of a sample.
     Act(cmd::act::Args),
-    /// Run one simulated episode with a live line per step.
+    /// Run one episode (simulator, or a Unitree G1 with --robot g1) with a live line per step.
     Run(cmd::run::Args),
     /// Benchmark a policy on the simulator's suites (the paper's metrics).
     Bench(cmd::bench::Args),
