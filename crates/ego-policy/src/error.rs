@@ -67,6 +67,14 @@ pub enum Error {
         /// The parse error, with its byte span in `raw`.
         source: ego_action::ParseError,
     },
+    /// An in-process model (the native engine) failed while deciding.
+    #[error("model {model} failed: {message}")]
+    Engine {
+        /// The model's name.
+        model: String,
+        /// What went wrong, as the engine reported it.
+        message: String,
+    },
     /// A policy that has nothing more to say (a scripted policy at its end).
     #[error("policy {0} has no more decisions")]
     Exhausted(String),

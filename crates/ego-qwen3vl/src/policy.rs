@@ -60,10 +60,8 @@ impl NativePolicy {
     }
 
     fn failure(&self, message: String) -> ego_policy::Error {
-        // ego-policy has no variant for an in-process backend; this one carries the
-        // engine's message under a `native://` address.
-        ego_policy::Error::BadResponse {
-            url: format!("native://{}", self.engine.name()),
+        ego_policy::Error::Engine {
+            model: self.engine.name().to_string(),
             message,
         }
     }

@@ -344,3 +344,28 @@ fn seeded_sampling_repeats_and_stops_within_the_budget() {
         .unwrap();
     assert!(c.tokens.len() <= 12);
 }
+
+#[test]
+fn native_policy_reports_engine_failures_as_engine_errors() {
+    use ego_policy::Policy;
+    let mut memory = ego_context::EpisodeMemory::new("Go to the door");
+    memory
+        .push_frame(
+            0.0,
+            image::RgbImage::from_pixel(64, 48, image::Rgb([90, 120, 150])),
+        )
+        .unwrap();
+    let sample = memory.sample().unwrap();
+    let options = GenerateOptions {
+        temperature: f64::NAN,
+        ..GenerateOptions::default()
+    };
+    let mut policy = ego_qwen3vl::NativePolicy::new(engine(false), options);
+    match policy.decide(&sample) {
+        Err(ego_policy::Error::Engine { model, message }) => {
+            assert_eq!(model, "tiny");
+            assert!(message.contains("temperature"), "{message}");
+        }
+        other => panic!("expected an engine error, got {other:?}"),
+    }
+}
