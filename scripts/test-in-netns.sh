@@ -18,4 +18,4 @@ ip -n "$ns" route add 224.0.0.0/4 dev egons0
 if [ "$#" -eq 0 ]; then set -- cargo test --workspace; fi
 # Build outside (the namespace has no route to the package registry), run inside.
 if [ "$1" = cargo ] && [ "${2:-}" = test ]; then "$@" --no-run; fi
-ip netns exec "$ns" env CARGO_NET_OFFLINE=true EGO_G1_DDS_NETNS=1 "$@"
+ip netns exec "$ns" env CARGO_NET_OFFLINE=true EGO_G1_DDS_NETNS=1 EGO_G1_DDS_INTERFACE=egons0 "$@"

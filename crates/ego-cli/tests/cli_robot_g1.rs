@@ -194,7 +194,9 @@ fn a_robot_episode_on_loopback() {
     );
     let port = ready.split_whitespace().nth(1).unwrap();
     let t = std::time::Instant::now();
-    let out = egoactor(&[
+    let camera = format!("tcp://127.0.0.1:{port}");
+    let replay_spec = format!("replay:{}", replay.display());
+    let mut args = vec![
         "run",
         "--robot",
         "g1",
@@ -204,14 +206,20 @@ fn a_robot_episode_on_loopback() {
         "--rpc-timeout",
         "1.0",
         "--camera",
-        &format!("tcp://127.0.0.1:{port}"),
+        &camera,
         "--speech",
         "none",
         "--policy",
-        &format!("replay:{}", replay.display()),
+        &replay_spec,
         "--instruction",
         "Greet the boy",
-    ]);
+    ];
+    // scripts/test-in-netns.sh names the namespace's veth: DDS limited to it by name.
+    let interface = std::env::var("EGO_G1_DDS_INTERFACE").ok();
+    if let Some(name) = &interface {
+        args.extend(["--interface", name.as_str()]);
+    }
+    let out = egoactor(&args);
     println!(
         "egoactor run --robot g1: {:.2} s",
         t.elapsed().as_secs_f64()
@@ -249,4 +257,31 @@ fn a_robot_episode_on_loopback() {
         "stopped at the end"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_unknown_interface_is_refused_before_anything_is_sent() {
+    let out = egoactor(&[
+        "run",
+        "--robot",
+        "g1",
+        "--interface",
+        "no-such-if0",
+        "--camera",
+        "tcp://127.0.0.1:9",
+        "--policy",
+        "stop",
+        "--instruction",
+        "Stay",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no network interface `no-such-if0`"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("lo ["),
+        "lists the interfaces there are: {stderr}"
+    );
 }

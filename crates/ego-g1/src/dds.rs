@@ -135,11 +135,12 @@ fn qos(reliable: bool) -> QosPolicies {
 }
 
 impl DdsRpc {
-    /// Joins `domain` and makes a request writer and a response reader for
-    /// each service. Discovery takes a moment; see [`DdsRpc::wait_matched`].
-    pub fn new(domain: u16, services: &[&str]) -> Result<DdsRpc> {
-        let participant =
-            DomainParticipant::new(domain).map_err(|e| dds_err("participant", "-", e))?;
+    /// Makes a request writer and a response reader for each service on
+    /// `participant` (see [`DdsNetwork::participant`](crate::DdsNetwork::participant)).
+    /// Discovery takes a moment: requests written before the robot's readers
+    /// have matched are lost, so probe (GetFsmId) until one is answered.
+    pub fn new(participant: &DomainParticipant, services: &[&str]) -> Result<DdsRpc> {
+        let participant = participant.clone();
         let publisher = participant
             .create_publisher(&qos(true))
             .map_err(|e| dds_err("publisher", "-", e))?;

@@ -16,15 +16,23 @@ use std::time::{Duration, Instant};
 
 use common::{Peer, dds_isolated, have_python};
 use ego_g1::{
-    BodyConfig, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, SystemClock, VoiceService, arm_action,
-    call_ok, g1_executor_config,
+    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, SystemClock, VoiceService,
+    arm_action, call_ok, g1_executor_config,
 };
 use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause};
 use serde_json::json;
 
 /// Joins `domain` and waits until a GetFsmId is answered (discovery done).
+/// Inside scripts/test-in-netns.sh the participant is limited to the
+/// namespace's veth interface by name (`EGO_G1_DDS_INTERFACE`), as `--interface`
+/// limits it on a robot's computer.
 fn connect(domain: u16, services: &[&str]) -> Arc<DdsRpc> {
-    let rpc = DdsRpc::new(domain, services).unwrap();
+    let mut network = DdsNetwork::domain(domain);
+    if let Ok(name) = std::env::var("EGO_G1_DDS_INTERFACE") {
+        network = network.on_interface(name);
+    }
+    let participant = network.participant().unwrap();
+    let rpc = DdsRpc::new(&participant, services).unwrap();
     let t = Instant::now();
     while t.elapsed() < Duration::from_secs(15) {
         if rpc.call(&Loco::default().get_fsm(), 0.3).is_ok() {

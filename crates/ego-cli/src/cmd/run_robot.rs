@@ -7,9 +7,9 @@ use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use ego_g1::{
-    BodyConfig, Clock, DdsRpc, Espeak, G1Body, G1Skills, Head, ImageServerCamera, LineHead,
-    ManualClock, Mute, NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock, VoiceService,
-    g1_executor_config,
+    BodyConfig, Clock, DdsNetwork, DdsRpc, Espeak, G1Body, G1Skills, Head, ImageServerCamera,
+    LineHead, ManualClock, Mute, NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock,
+    VoiceService, g1_executor_config,
 };
 use ego_policy::{HttpPolicy, Policy, ScriptedPolicy};
 use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
@@ -34,6 +34,10 @@ pub struct RobotArgs {
     /// DDS domain of the robot (the G1 uses 0).
     #[arg(long, default_value_t = 0)]
     pub domain: u16,
+    /// The network interface wired to the robot (e.g. enp3s0, on 192.168.123.0/24):
+    /// DDS discovery and multicast use only its addresses. Default: every interface.
+    #[arg(long, value_name = "NAME")]
+    pub interface: Option<String>,
     /// Name of the loco service: sport (the C++ SDK) or loco (some Python SDK versions).
     #[arg(long, default_value = "sport")]
     pub loco_service: String,
@@ -238,7 +242,12 @@ impl RobotArgs {
             ),
         };
         let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
-        let dds = DdsRpc::new(self.domain, &[self.loco_service.as_str(), "arm", "voice"])?;
+        let network = DdsNetwork {
+            domain: self.domain,
+            interface: self.interface.clone(),
+        };
+        let participant = network.participant()?;
+        let dds = DdsRpc::new(&participant, &[self.loco_service.as_str(), "arm", "voice"])?;
         let rpc: Arc<dyn Rpc> = Arc::new(dds);
         wait_for_robot(rpc.as_ref(), &self.loco_service)?;
         let mut body = G1Body::new(
