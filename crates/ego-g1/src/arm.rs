@@ -13,6 +13,10 @@ pub trait ArmHand: Send {
     fn state(&mut self) -> Result<Vec<Vec<f64>>>;
     /// Executes one chunk (16 rows per key) and returns when it is done.
     fn execute(&mut self, chunk: &ActionChunk) -> Result<()>;
+    /// Ends a manipulation: hands the arms back (the G1's walking controller).
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// Records chunks and holds a fixed state (tests, dry runs).
@@ -22,6 +26,8 @@ pub struct RecordingArm {
     pub state: Vec<Vec<f64>>,
     /// The chunks executed.
     pub chunks: Vec<ActionChunk>,
+    /// How many times [`ArmHand::finish`] was called.
+    pub finished: usize,
 }
 
 impl ArmHand for RecordingArm {
@@ -30,6 +36,10 @@ impl ArmHand for RecordingArm {
     }
     fn execute(&mut self, chunk: &ActionChunk) -> Result<()> {
         self.chunks.push(chunk.clone());
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<()> {
+        self.finished += 1;
         Ok(())
     }
 }
@@ -72,8 +82,8 @@ impl<A: ArmHand> Gr00tManipulator<A> {
     }
 }
 
-impl<A: ArmHand> Manipulator for Gr00tManipulator<A> {
-    fn run(&mut self, task: &str) -> Result<SkillOutcome> {
+impl<A: ArmHand> Gr00tManipulator<A> {
+    fn chunks(&mut self, task: &str) -> Result<()> {
         for i in 0..self.chunks {
             let frame = self.camera.capture().map_err(|e| Error::Gr00t {
                 endpoint: "camera".into(),
@@ -88,6 +98,17 @@ impl<A: ArmHand> Manipulator for Gr00tManipulator<A> {
             tracing::debug!(chunk = i, "GR00T action chunk");
             self.arm.execute(&chunk)?;
         }
+        Ok(())
+    }
+}
+
+impl<A: ArmHand> Manipulator for Gr00tManipulator<A> {
+    fn run(&mut self, task: &str) -> Result<SkillOutcome> {
+        let ran = self.chunks(task);
+        // The arms go back to the walking controller whether or not the chunks ran.
+        let released = self.arm.finish();
+        ran?;
+        released?;
         Ok(SkillOutcome::ok(format!(
             "GR00T ran {} action chunks",
             self.chunks

@@ -117,6 +117,12 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// The arm/hand driver refused or stopped (stale state, a lagging arm, a bad chunk).
+    #[error("G1 arms: {message}")]
+    Arm {
+        /// What happened.
+        message: String,
+    },
     /// An array in the `.npy` format could not be read or written.
     #[error("npy: {0}")]
     Npy(String),
@@ -129,7 +135,7 @@ impl From<Error> for ego_runtime::Error {
     fn from(e: Error) -> ego_runtime::Error {
         let component = match &e {
             Error::Camera { .. } => "camera",
-            Error::Speech(_) | Error::Gr00t { .. } | Error::Npy(_) => "skills",
+            Error::Speech(_) | Error::Gr00t { .. } | Error::Npy(_) | Error::Arm { .. } => "skills",
             _ => "body",
         };
         ego_runtime::Error::Driver {

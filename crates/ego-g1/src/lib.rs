@@ -1,10 +1,12 @@
-//! The Unitree G1 driver: body over DDS RPC, head, camera, speech, presets and the GR00T manipulation client.
+//! The Unitree G1 driver: body over DDS RPC, head, camera, speech, presets, the GR00T
+//! manipulation client, and the arms and Dex3-1 hands that execute its action chunks.
 
 // The docs name the SDK's identifiers (unitree_sdk2, SetVelocity, StopMove) on every page.
 #![allow(clippy::doc_markdown)]
 
 mod api;
 mod arm;
+mod arm_sdk;
 mod body;
 mod camera;
 mod clock;
@@ -12,6 +14,8 @@ mod dds;
 mod error;
 mod gr00t;
 mod head;
+pub mod hg;
+pub mod joints;
 mod network;
 mod npy;
 mod presets;
@@ -29,6 +33,7 @@ pub use self::api::{
     SPORT_SERVICE, VOICE_SERVICE, arm_action, request_topic, response_topic, status_meaning, tts,
 };
 pub use self::arm::{ArmHand, Gr00tManipulator, RecordingArm};
+pub use self::arm_sdk::{ArmConfig, G1ArmHand};
 pub use self::body::{BodyConfig, G1Body};
 pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message, yuyv_to_rgb};
 pub use self::clock::{Clock, ManualClock, SystemClock};
