@@ -213,6 +213,8 @@ type LowReader = DataReader<LowState, CDRDeserializerAdapter<LowState>>;
 type HandReader = DataReader<HandState, CDRDeserializerAdapter<HandState>>;
 
 struct Endpoints {
+    // Kept alive: dropping the last handle on the participant ends its event loop.
+    _participant: DomainParticipant,
     arm_sdk: LowWriter,
     hand_cmd: [HandWriter; 2],
     low_state: LowReader,
@@ -243,7 +245,9 @@ fn qos(reliable: bool) -> QosPolicies {
         } else {
             Reliability::BestEffort
         })
-        .history(History::KeepLast { depth: 1 })
+        .history(History::KeepLast {
+            depth: if reliable { 1 } else { 10 },
+        })
         .build()
 }
 
@@ -286,6 +290,7 @@ impl Endpoints {
             );
         }
         Ok(Endpoints {
+            _participant: participant.clone(),
             arm_sdk,
             hand_cmd: two(hand_cmd, "hand writers")?,
             low_state,

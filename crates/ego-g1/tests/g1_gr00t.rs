@@ -43,6 +43,7 @@ fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
     let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
     client.ping().unwrap();
     let arm = RecordingArm {
+        finished: 0,
         state: vec![vec![0.0; 7]; 4],
         chunks: Vec::new(),
     };
