@@ -32,7 +32,7 @@ enum Command {
     /// Ask an OpenAI-compatible server for the next actions of a sample.
     Act(cmd::act::Args),
     /// Run one episode (simulator, or a Unitree G1 with --robot g1) with a live line per step.
-    Run(cmd::run::Args),
+    Run(Box<cmd::run::Args>),
     /// Benchmark a policy on the simulator's suites (the paper's metrics).
     Bench(cmd::bench::Args),
     /// The CPU simulator: render frames, replay actions, list generated episodes.

@@ -1,6 +1,9 @@
 //! CLI contract of `egoactor run --robot g1 --dry-run --actions TEXT`: one
-//! JSON object per line, `{service, topic, api_id, parameter}`, no network.
+//! JSON object per line, `{service, topic, api_id, parameter}`, no network;
+//! and whole robot episodes against the stand-ins of the G1's services, arms
+//! and hands, camera and GR00T server.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+#![allow(clippy::float_cmp)] // weights of exactly 1 and 0 are the engaged and released states
 
 use std::process::{Command, Output};
 
@@ -155,31 +158,36 @@ fn start(script: &str, args: &[&str]) -> (Peer, String) {
     (Peer(child), line.trim().to_string())
 }
 
-#[test]
-fn a_robot_episode_on_loopback() {
-    // DDS discovery multicasts on every interface: only inside a network
-    // namespace of our own (bash .ci/run, scripts/test-in-netns.sh).
+/// Whether the DDS tests may run: only inside a network namespace of our own
+/// (bash .ci/run, scripts/test-in-netns.sh), since DDS discovery multicasts on
+/// every interface; and only with the Python peers installed.
+fn peers_ready(test: &str) -> bool {
     if std::env::var_os("EGO_G1_DDS_NETNS").is_none() {
-        let msg = "a_robot_episode_on_loopback: skipped: needs EGO_G1_DDS_NETNS=1 inside a network namespace (scripts/test-in-netns.sh)";
+        let msg = format!(
+            "{test}: skipped: needs EGO_G1_DDS_NETNS=1 inside a network namespace (scripts/test-in-netns.sh)"
+        );
         assert!(std::env::var_os("EGO_G1_REQUIRE_PEERS").is_none(), "{msg}");
         println!("{msg}");
-        return;
+        return false;
     }
-    if !have_python("cyclonedds, zmq") {
-        return;
-    }
-    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (jpeg, log, replay) = (
+    have_python("cyclonedds, zmq, msgpack, numpy")
+}
+
+/// `egoactor run --robot g1 --enable` on `domain` against the sport/arm/voice
+/// stand-in (log in `dir/dds.jsonl`) and an image-server stand-in, deciding by
+/// replaying `replay`; `extra` flags are appended.
+fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&str]) -> Output {
+    std::fs::create_dir_all(dir).unwrap();
+    let (jpeg, log, replay_file) = (
         dir.join("f.jpg"),
         dir.join("dds.jsonl"),
         dir.join("replay.txt"),
     );
     image::RgbImage::new(64, 48).save(&jpeg).unwrap();
-    std::fs::write(&replay, "Move forward 0.10 meters; Say hi to the boy\n").unwrap();
+    std::fs::write(&replay_file, replay).unwrap();
     let (_dds, _) = start(
         "g1_standin.py",
-        &["--domain", "31", "--log", log.to_str().unwrap()],
+        &["--domain", domain, "--log", log.to_str().unwrap()],
     );
     let (_cam, ready) = start(
         "g1_image_standin.py",
@@ -195,13 +203,13 @@ fn a_robot_episode_on_loopback() {
     let port = ready.split_whitespace().nth(1).unwrap();
     let t = std::time::Instant::now();
     let camera = format!("tcp://127.0.0.1:{port}");
-    let replay_spec = format!("replay:{}", replay.display());
+    let replay_spec = format!("replay:{}", replay_file.display());
     let mut args = vec![
         "run",
         "--robot",
         "g1",
         "--domain",
-        "31",
+        domain,
         "--enable",
         "--rpc-timeout",
         "1.0",
@@ -219,10 +227,35 @@ fn a_robot_episode_on_loopback() {
     if let Some(name) = &interface {
         args.extend(["--interface", name.as_str()]);
     }
+    args.extend_from_slice(extra);
     let out = egoactor(&args);
     println!(
         "egoactor run --robot g1: {:.2} s",
         t.elapsed().as_secs_f64()
+    );
+    out
+}
+
+fn log_lines(path: &std::path::Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_robot_episode_on_loopback() {
+    if !peers_ready("a_robot_episode_on_loopback") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-{}", std::process::id()));
+    let log = dir.join("dds.jsonl");
+    let out = robot_episode(
+        &dir,
+        "31",
+        "Move forward 0.10 meters; Say hi to the boy\n",
+        &[],
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -231,11 +264,7 @@ fn a_robot_episode_on_loopback() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("end: terminal action"), "{stdout}");
-    let requests: Vec<Value> = std::fs::read_to_string(&log)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let requests = log_lines(&log);
     assert!(
         requests.iter().all(|r| r["error"].is_null()),
         "{requests:?}"
@@ -284,4 +313,73 @@ fn an_unknown_interface_is_refused_before_anything_is_sent() {
         stderr.contains("lo ["),
         "lists the interfaces there are: {stderr}"
     );
+}
+
+#[test]
+fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
+    if !peers_ready("a_robot_episode_with_gr00t_on_the_arms_and_hands") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-gr00t-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (arm_log, gr00t_log) = (dir.join("arms.jsonl"), dir.join("gr00t.jsonl"));
+    let (_arms, _) = start(
+        "g1_lowlevel_standin.py",
+        &["--domain", "33", "--log", arm_log.to_str().unwrap()],
+    );
+    let (_gr00t, ready) = start("gr00t_standin.py", &["--log", gr00t_log.to_str().unwrap()]);
+    let url = format!(
+        "tcp://127.0.0.1:{}",
+        ready.split_whitespace().nth(1).unwrap()
+    );
+    let out = robot_episode(
+        &dir,
+        "33",
+        "Pick up the cup\n",
+        &[
+            "--gr00t",
+            &url,
+            "--gr00t-chunks",
+            "2",
+            // Generous for a loaded 2-core CI machine; the robot default is 0.25 s.
+            "--arm-state-age",
+            "1.0",
+            "--max-steps",
+            "1",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "stdout: {stdout}\nstderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("Pick up the cup: done"), "{stdout}");
+    let asks: Vec<Value> = log_lines(&gr00t_log)
+        .into_iter()
+        .filter(|e| e["endpoint"] == "get_action")
+        .collect();
+    assert_eq!(asks.len(), 2, "{asks:?}");
+    for a in &asks {
+        assert!(a["error"].is_null(), "{a}");
+        assert_eq!(a["task"], "Pick up the cup");
+    }
+    let commands = log_lines(&arm_log);
+    assert!(
+        commands.iter().all(|e| e["error"].is_null()),
+        "the stand-in refused a command"
+    );
+    let weights: Vec<f64> = commands
+        .iter()
+        .filter(|e| e["topic"] == "rt/arm_sdk")
+        .map(|e| e["weight"].as_f64().unwrap())
+        .collect();
+    assert!(weights.contains(&1.0), "engaged");
+    assert_eq!(
+        weights.last(),
+        Some(&0.0),
+        "handed back to the walking controller"
+    );
+    assert!(commands.iter().any(|e| e["topic"] == "rt/dex3/left/cmd"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -369,9 +369,8 @@ impl G1ArmHand {
         let start = self.clock.now();
         loop {
             let now = self.clock.now();
-            let why = match lock(&self.shared).measured(now, self.config.max_state_age_s) {
-                Ok(_) => return Ok(()),
-                Err(why) => why,
+            let Err(why) = lock(&self.shared).measured(now, self.config.max_state_age_s) else {
+                return Ok(());
             };
             if now - start > timeout_s {
                 return Err(arm_err(format!(
@@ -542,13 +541,12 @@ fn stream(
         let sends = {
             let mut s = lock(shared);
             ep.drain(&mut s, now);
-            if !s.engaged() {
-                if s.quit {
-                    break;
-                }
-                None
-            } else {
+            if s.engaged() {
                 Some(tick(&mut s, now, dt, config))
+            } else if s.quit {
+                break;
+            } else {
+                None
             }
         };
         if let Some((low, hands)) = sends {
@@ -675,6 +673,7 @@ fn hand_cmds(s: &Shared, c: &ArmConfig) -> [HandCmd; 2] {
 }
 
 #[cfg(test)]
+#[allow(clippy::float_cmp)] // clamps and ramps land exactly on their bounds
 mod tests {
     use super::*;
     use std::collections::BTreeMap;

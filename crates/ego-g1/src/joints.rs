@@ -33,6 +33,10 @@ pub const ARM_JOINTS: [&str; 7] = [
 ];
 
 /// (lower, upper) in rad per arm joint.
+#[allow(
+    clippy::approx_constant,
+    reason = "the URDF's limits as written there, to 4 decimals"
+)]
 pub fn arm_limits(side: Side) -> [(f64, f64); 7] {
     let roll = match side {
         Side::Left => (-1.5882, 2.2515),
@@ -50,6 +54,10 @@ pub fn arm_limits(side: Side) -> [(f64, f64); 7] {
 }
 
 /// (lower, upper) in rad per Dex3-1 motor.
+#[allow(
+    clippy::approx_constant,
+    reason = "the URDF's limits as written there, to 4 decimals"
+)]
 pub fn hand_limits(side: Side) -> [(f64, f64); HAND_MOTORS] {
     match side {
         Side::Left => [

@@ -50,3 +50,4 @@ pub use self::skills::{G1Skills, Manipulator};
 pub use self::speech::{Espeak, Mute, Speaker, VoiceService};
 #[cfg(feature = "v4l2")]
 pub use self::v4l2cam::V4l2Camera;
+pub use rustdds::DomainParticipant;

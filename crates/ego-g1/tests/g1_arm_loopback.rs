@@ -7,6 +7,7 @@
     clippy::unwrap_used,
     clippy::expect_used,
     clippy::doc_markdown,
+    clippy::float_cmp, // the released weight is exactly 0
     missing_docs
 )]
 
@@ -50,8 +51,8 @@ fn chunk(from: &[Vec<f64>], to: &[Vec<f64>]) -> ActionChunk {
     let mut parts = BTreeMap::new();
     for (k, key) in keys.iter().enumerate() {
         let mut values = Vec::new();
-        for r in 0..16 {
-            let f = (r + 1) as f64 / 16.0;
+        for r in 1..=16 {
+            let f = f64::from(r) / 16.0;
             values.extend(from[k].iter().zip(&to[k]).map(|(a, b)| a + (b - a) * f));
         }
         parts.insert(format!("action.{key}"), (16, 7, values));

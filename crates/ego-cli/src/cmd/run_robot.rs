@@ -7,9 +7,9 @@ use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use ego_g1::{
-    BodyConfig, Clock, DdsNetwork, DdsRpc, Espeak, G1Body, G1Skills, Head, ImageServerCamera,
-    LineHead, ManualClock, Mute, NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock,
-    VoiceService, g1_executor_config,
+    ArmConfig, BodyConfig, Clock, DdsNetwork, DdsRpc, Espeak, G1ArmHand, G1Body, G1DataConfig,
+    G1Skills, Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, ManualClock, Mute,
+    NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock, VoiceService, g1_executor_config,
 };
 use ego_policy::{HttpPolicy, Policy, ScriptedPolicy};
 use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
@@ -60,6 +60,26 @@ pub struct RobotArgs {
     /// How long to wait for each reply from the robot, seconds; a later reply stops the body.
     #[arg(long, default_value_t = 0.25)]
     pub rpc_timeout: f64,
+    /// The GR00T N1.5 inference server for manipulation (e.g. <tcp://192.168.123.222:5555>,
+    /// `unitree_g1` data config). Its action chunks drive the arms (`rt/arm_sdk`) and the Dex3-1
+    /// hands; without it, manipulation commands report failure.
+    #[arg(long, value_name = "URL")]
+    pub gr00t: Option<String>,
+    /// Action chunks run per manipulation command (each up to 16 rows at --gr00t-hz).
+    #[arg(long, default_value_t = 8, requires = "gr00t")]
+    pub gr00t_chunks: usize,
+    /// Rows of an action chunk per second (the rate the policy's data was recorded at).
+    #[arg(long, default_value_t = 30.0, requires = "gr00t")]
+    pub gr00t_hz: f64,
+    /// How long to wait for each GR00T answer, seconds.
+    #[arg(long, default_value_t = 5.0, requires = "gr00t")]
+    pub gr00t_timeout: f64,
+    /// Fastest an arm joint's command may move, rad/s.
+    #[arg(long, default_value_t = 1.5, requires = "gr00t")]
+    pub arm_max_speed: f64,
+    /// Oldest usable arm/hand state from the robot, seconds.
+    #[arg(long, default_value_t = 0.25, requires = "gr00t")]
+    pub arm_state_age: f64,
     /// Largest walking speed on the robot, m/s.
     #[arg(long, default_value_t = ego_g1::G1_MAX_SPEED)]
     pub max_speed: f64,
@@ -94,6 +114,7 @@ impl RobotArgs {
             ("--max-speed", self.max_speed, 1.0),
             ("--max-yaw-rate", self.max_yaw_rate, 1.5),
             ("--rpc-timeout", self.rpc_timeout, 5.0),
+            ("--gr00t-timeout", self.gr00t_timeout, 60.0),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= cap) {
                 bail!("{name} {v} must be in (0, {cap}]");
@@ -217,30 +238,7 @@ impl RobotArgs {
             !policy.policy.is_empty(),
             "a robot episode needs --policy (http or replay:FILE)"
         );
-        let decider: Box<dyn Policy + Send> = match policy.spec()? {
-            ego_eval::PolicySpec::Http(c) => Box::new(HttpPolicy::new(c)?),
-            ego_eval::PolicySpec::Stop => {
-                Box::new(ScriptedPolicy::new("stop", ["Stop and no action"]))
-            }
-            ego_eval::PolicySpec::Replay(path) => {
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                let lines: Vec<String> = text
-                    .lines()
-                    .map(str::trim)
-                    .filter(|l| !l.is_empty())
-                    .map(str::to_string)
-                    .collect();
-                Box::new(ScriptedPolicy::new(
-                    format!("replay:{}", path.display()),
-                    lines,
-                ))
-            }
-            other => bail!(
-                "--policy {} needs the simulator; on a robot use http, replay:FILE or stop",
-                other.name()
-            ),
-        };
+        let decider = robot_policy(policy)?;
         let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
         let network = DdsNetwork {
             domain: self.domain,
@@ -265,11 +263,16 @@ impl RobotArgs {
         let mut camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
         let mut skills = G1Skills::new(
             Arc::clone(&rpc),
-            clock,
+            Arc::clone(&clock),
             self.speaker(&rpc, false)?,
             self.presets()?,
             1.0,
         );
+        if let Some(url) = &self.gr00t {
+            let camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
+            skills =
+                skills.with_manipulator(self.manipulator(url, &participant, &clock, camera)?);
+        }
         let mut agent_loop = Agent::new(config, decider)?;
         let record = agent_loop.run(
             instruction,
@@ -278,17 +281,7 @@ impl RobotArgs {
                 camera: camera.as_mut(),
                 skills: &mut skills,
             },
-            &mut |s| {
-                println!(
-                    "step {:>2}  {}{}",
-                    s.step,
-                    s.actions.join("; "),
-                    s.stop
-                        .as_ref()
-                        .map(|c| format!("  stop: {c}"))
-                        .unwrap_or_default()
-                );
-            },
+            &mut print_step,
         );
         if let Err(e) = body.disarm() {
             eprintln!("disarm at the end failed: {e}");
@@ -296,6 +289,91 @@ impl RobotArgs {
         println!("end: {}", record.end);
         Ok(())
     }
+}
+
+impl RobotArgs {
+    /// GR00T on the arms and hands: the client, the arm/hand driver on the
+    /// robot's participant (waiting for its state), and a camera of its own.
+    fn manipulator(
+        &self,
+        url: &str,
+        participant: &ego_g1::DomainParticipant,
+        clock: &Arc<dyn Clock>,
+        camera: Box<dyn ego_runtime::Camera>,
+    ) -> anyhow::Result<Box<dyn ego_g1::Manipulator>> {
+        let arm_config = ArmConfig {
+            action_hz: self.gr00t_hz,
+            arm_max_speed: self.arm_max_speed,
+            max_state_age_s: self.arm_state_age,
+            ..ArmConfig::default()
+        };
+        let arms = G1ArmHand::new(participant, arm_config, Arc::clone(clock))?;
+        arms.wait_for_state(5.0)
+            .context("reading the arms and hands (rt/lowstate, rt/dex3/*/state)")?;
+        let mut client = Gr00tClient::new(url, self.gr00t_timeout)?;
+        client
+            .ping()
+            .with_context(|| format!("pinging the GR00T server at {url}"))?;
+        anyhow::ensure!(
+            (1..=100).contains(&self.gr00t_chunks),
+            "--gr00t-chunks {} must be in 1..=100",
+            self.gr00t_chunks
+        );
+        Ok(Box::new(Gr00tManipulator::new(
+            client,
+            G1DataConfig::default(),
+            camera,
+            arms,
+            self.gr00t_chunks,
+        )))
+    }
+}
+
+/// The live line of a step, and one line per skill call with its outcome.
+fn print_step(s: &ego_runtime::StepRecord) {
+    println!(
+        "step {:>2}  {}{}",
+        s.step,
+        s.actions.join("; "),
+        s.stop
+            .as_ref()
+            .map(|c| format!("  stop: {c}"))
+            .unwrap_or_default()
+    );
+    for e in &s.events {
+        println!(
+            "         {}: {} ({})",
+            e.action,
+            if e.outcome.success { "done" } else { "failed" },
+            e.outcome.reason
+        );
+    }
+}
+
+/// The policies a robot episode can use: a server (http), a replay, or stop.
+fn robot_policy(policy: &PolicyArgs) -> anyhow::Result<Box<dyn Policy + Send>> {
+    Ok(match policy.spec()? {
+        ego_eval::PolicySpec::Http(c) => Box::new(HttpPolicy::new(c)?),
+        ego_eval::PolicySpec::Stop => Box::new(ScriptedPolicy::new("stop", ["Stop and no action"])),
+        ego_eval::PolicySpec::Replay(path) => {
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let lines: Vec<String> = text
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .map(str::to_string)
+                .collect();
+            Box::new(ScriptedPolicy::new(
+                format!("replay:{}", path.display()),
+                lines,
+            ))
+        }
+        other => bail!(
+            "--policy {} needs the simulator; on a robot use http, replay:FILE or stop",
+            other.name()
+        ),
+    })
 }
 
 fn open_camera(
