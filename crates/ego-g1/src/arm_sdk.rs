@@ -17,14 +17,13 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 
 use rustdds::no_key::{DataReader, DataWriter};
-use rustdds::policy::{History, Reliability};
 use rustdds::{
-    CDRDeserializerAdapter, CDRSerializerAdapter, DomainParticipant, QosPolicies, QosPolicyBuilder,
-    TopicKind,
+    CDRDeserializerAdapter, CDRSerializerAdapter, DomainParticipant, QosPolicies, TopicKind,
 };
 
 use crate::arm::ArmHand;
 use crate::clock::Clock;
+use crate::dds::{dds_err, qos};
 use crate::error::{Error, Result};
 use crate::gr00t::ActionChunk;
 use crate::hg::{
@@ -228,49 +227,37 @@ fn two<T>(v: Vec<T>, what: &str) -> Result<[T; 2]> {
     })
 }
 
-fn dds_err(what: &'static str, topic: &str, e: impl std::fmt::Debug) -> Error {
-    Error::Dds {
-        what,
-        topic: topic.to_string(),
-        message: format!("{e:?}"),
-    }
-}
-
-fn qos(reliable: bool) -> QosPolicies {
-    QosPolicyBuilder::new()
-        .reliability(if reliable {
-            Reliability::Reliable {
-                max_blocking_time: rustdds::Duration::from_millis(5),
-            }
-        } else {
-            Reliability::BestEffort
-        })
-        .history(History::KeepLast {
-            depth: if reliable { 1 } else { 10 },
-        })
-        .build()
+/// Commands: reliable (matching reliable and best-effort readers), the newest
+/// only, a write blocking at most 5 ms; states: best-effort.
+fn stream_qos(reliable: bool) -> QosPolicies {
+    qos(reliable, 5, if reliable { 1 } else { 10 })
 }
 
 impl Endpoints {
     fn new(participant: &DomainParticipant) -> Result<Endpoints> {
         let publisher = participant
-            .create_publisher(&qos(true))
+            .create_publisher(&stream_qos(true))
             .map_err(|e| dds_err("publisher", "-", e))?;
         let subscriber = participant
-            .create_subscriber(&qos(false))
+            .create_subscriber(&stream_qos(false))
             .map_err(|e| dds_err("subscriber", "-", e))?;
         let topic = |name: &str, ty: &str, reliable: bool| {
             participant
-                .create_topic(name.into(), ty.into(), &qos(reliable), TopicKind::NoKey)
+                .create_topic(
+                    name.into(),
+                    ty.into(),
+                    &stream_qos(reliable),
+                    TopicKind::NoKey,
+                )
                 .map_err(|e| dds_err("topic", name, e))
         };
         let t = topic(ARM_SDK_TOPIC, LOW_CMD_TYPE, true)?;
         let arm_sdk = publisher
-            .create_datawriter_no_key_cdr::<LowCmd>(&t, Some(qos(true)))
+            .create_datawriter_no_key_cdr::<LowCmd>(&t, Some(stream_qos(true)))
             .map_err(|e| dds_err("writer", ARM_SDK_TOPIC, e))?;
         let t = topic(LOW_STATE_TOPIC, LOW_STATE_TYPE, false)?;
         let low_state = subscriber
-            .create_datareader_no_key_cdr::<LowState>(&t, Some(qos(false)))
+            .create_datareader_no_key_cdr::<LowState>(&t, Some(stream_qos(false)))
             .map_err(|e| dds_err("reader", LOW_STATE_TOPIC, e))?;
         let mut hand_cmd = Vec::new();
         let mut hand_state = Vec::new();
@@ -279,13 +266,13 @@ impl Endpoints {
             let t = topic(&c, HAND_CMD_TYPE, true)?;
             hand_cmd.push(
                 publisher
-                    .create_datawriter_no_key_cdr::<HandCmd>(&t, Some(qos(true)))
+                    .create_datawriter_no_key_cdr::<HandCmd>(&t, Some(stream_qos(true)))
                     .map_err(|e| dds_err("writer", &c, e))?,
             );
             let t = topic(&s, HAND_STATE_TYPE, false)?;
             hand_state.push(
                 subscriber
-                    .create_datareader_no_key_cdr::<HandState>(&t, Some(qos(false)))
+                    .create_datareader_no_key_cdr::<HandState>(&t, Some(stream_qos(false)))
                     .map_err(|e| dds_err("reader", &s, e))?,
             );
         }

@@ -113,7 +113,7 @@ pub struct DdsRpc {
     quit: Arc<AtomicBool>,
 }
 
-fn dds_err(what: &'static str, topic: &str, e: impl std::fmt::Debug) -> Error {
+pub(crate) fn dds_err(what: &'static str, topic: &str, e: impl std::fmt::Debug) -> Error {
     Error::Dds {
         what,
         topic: topic.to_string(),
@@ -121,17 +121,23 @@ fn dds_err(what: &'static str, topic: &str, e: impl std::fmt::Debug) -> Error {
     }
 }
 
-fn qos(reliable: bool) -> QosPolicies {
+/// Reliable (blocking a write at most `block_ms`) or best-effort, keeping the last `depth` samples.
+pub(crate) fn qos(reliable: bool, block_ms: u64, depth: i32) -> QosPolicies {
     QosPolicyBuilder::new()
         .reliability(if reliable {
             Reliability::Reliable {
-                max_blocking_time: rustdds::Duration::from_millis(100),
+                max_blocking_time: rustdds::Duration::from_millis(block_ms as i64),
             }
         } else {
             Reliability::BestEffort
         })
-        .history(History::KeepLast { depth: 10 })
+        .history(History::KeepLast { depth })
         .build()
+}
+
+/// RPC requests: reliable, a write blocking at most 100 ms; replies best-effort.
+fn rpc_qos(reliable: bool) -> QosPolicies {
+    qos(reliable, 100, 10)
 }
 
 impl DdsRpc {
@@ -142,10 +148,10 @@ impl DdsRpc {
     pub fn new(participant: &DomainParticipant, services: &[&str]) -> Result<DdsRpc> {
         let participant = participant.clone();
         let publisher = participant
-            .create_publisher(&qos(true))
+            .create_publisher(&rpc_qos(true))
             .map_err(|e| dds_err("publisher", "-", e))?;
         let subscriber = participant
-            .create_subscriber(&qos(false))
+            .create_subscriber(&rpc_qos(false))
             .map_err(|e| dds_err("subscriber", "-", e))?;
         let mut writers = HashMap::new();
         let mut readers = Vec::new();
@@ -155,23 +161,23 @@ impl DdsRpc {
                 .create_topic(
                     rq.clone(),
                     REQUEST_TYPE.into(),
-                    &qos(true),
+                    &rpc_qos(true),
                     TopicKind::NoKey,
                 )
                 .map_err(|e| dds_err("topic", &rq, e))?;
             let w = publisher
-                .create_datawriter_no_key_cdr::<Request>(&t, Some(qos(true)))
+                .create_datawriter_no_key_cdr::<Request>(&t, Some(rpc_qos(true)))
                 .map_err(|e| dds_err("writer", &rq, e))?;
             let t = participant
                 .create_topic(
                     rs.clone(),
                     RESPONSE_TYPE.into(),
-                    &qos(false),
+                    &rpc_qos(false),
                     TopicKind::NoKey,
                 )
                 .map_err(|e| dds_err("topic", &rs, e))?;
             let r = subscriber
-                .create_datareader_no_key_cdr::<Response>(&t, Some(qos(false)))
+                .create_datareader_no_key_cdr::<Response>(&t, Some(rpc_qos(false)))
                 .map_err(|e| dds_err("reader", &rs, e))?;
             writers.insert((*s).to_string(), Mutex::new(w));
             readers.push(r);
