@@ -14,6 +14,9 @@ use std::time::Instant;
 
 use ego_qwen3vl::{Engine, GenerateOptions, LoadOptions};
 
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     assert!(

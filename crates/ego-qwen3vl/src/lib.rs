@@ -36,6 +36,7 @@ mod checkpoint;
 mod config;
 mod engine;
 mod error;
+mod linear;
 mod messages;
 mod policy;
 mod processor;

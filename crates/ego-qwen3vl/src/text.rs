@@ -4,22 +4,22 @@
 
 use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::kv_cache::KvCache;
-use candle_nn::{Activation, Embedding, Linear, RmsNorm};
+use candle_nn::{Activation, Embedding, RmsNorm};
 
 use crate::checkpoint::Weights;
 use crate::config::{Config, TextConfig};
 use crate::error::Result;
-use crate::vision::linear;
+use crate::linear::{Dense, linear};
 
 fn rms_norm(w: &Weights, name: &str, dim: usize, eps: f64) -> Result<RmsNorm> {
     Ok(RmsNorm::new(w.get(&format!("{name}.weight"), &[dim])?, eps))
 }
 
 struct Attention {
-    q: Linear,
-    k: Linear,
-    v: Linear,
-    o: Linear,
+    q: Dense,
+    k: Dense,
+    v: Dense,
+    o: Dense,
     q_norm: RmsNorm,
     k_norm: RmsNorm,
     heads: usize,
@@ -31,9 +31,9 @@ struct Layer {
     input_norm: RmsNorm,
     post_norm: RmsNorm,
     attn: Attention,
-    gate: Linear,
-    up: Linear,
-    down: Linear,
+    gate: Dense,
+    up: Dense,
+    down: Dense,
     act: Activation,
 }
 
@@ -155,7 +155,7 @@ pub(crate) struct TextModel {
     embed: Embedding,
     layers: Vec<Layer>,
     norm: RmsNorm,
-    lm_head: Linear,
+    lm_head: Dense,
     caches: Vec<KvCache>,
     /// inv_freq[j] with the axis (0 = t, 1 = h, 2 = w) each frequency takes.
     freqs: Vec<(f32, usize)>,
@@ -178,12 +178,9 @@ impl TextModel {
         let norm = rms_norm(w, &format!("{p}.norm"), t.hidden_size, t.rms_norm_eps)?;
         // Tied checkpoints may still carry an lm_head copy; transformers uses the embedding.
         let lm_head = if c.tied_embeddings() {
-            Linear::new(embed_w.clone(), None)
+            Dense::rows(embed_w.clone())?
         } else {
-            Linear::new(
-                w.get("lm_head.weight", &[t.vocab_size, t.hidden_size])?,
-                None,
-            )
+            Dense::rows(w.get("lm_head.weight", &[t.vocab_size, t.hidden_size])?)?
         };
         let hd = t.head_dim();
         let half = hd / 2;

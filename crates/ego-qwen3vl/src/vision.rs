@@ -3,27 +3,12 @@
 //! one image at a time, the patch merger and the deepstack mergers.
 
 use candle_core::{DType, Device, Module, Tensor};
-use candle_nn::{Activation, LayerNorm, Linear};
+use candle_nn::{Activation, LayerNorm};
 
 use crate::checkpoint::Weights;
 use crate::config::VisionConfig;
 use crate::error::Result;
-
-pub(crate) fn linear(
-    w: &Weights,
-    name: &str,
-    out: usize,
-    inp: usize,
-    bias: bool,
-) -> Result<Linear> {
-    let weight = w.get(&format!("{name}.weight"), &[out, inp])?;
-    let bias = if bias {
-        Some(w.get(&format!("{name}.bias"), &[out])?)
-    } else {
-        None
-    };
-    Ok(Linear::new(weight, bias))
-}
+use crate::linear::{Dense, linear};
 
 fn layer_norm(w: &Weights, name: &str, dim: usize) -> Result<LayerNorm> {
     Ok(LayerNorm::new(
@@ -36,10 +21,10 @@ fn layer_norm(w: &Weights, name: &str, dim: usize) -> Result<LayerNorm> {
 struct Block {
     norm1: LayerNorm,
     norm2: LayerNorm,
-    qkv: Linear,
-    proj: Linear,
-    fc1: Linear,
-    fc2: Linear,
+    qkv: Dense,
+    proj: Dense,
+    fc1: Dense,
+    fc2: Dense,
     act: Activation,
     heads: usize,
 }
@@ -105,8 +90,8 @@ impl Block {
 
 struct Merger {
     norm: LayerNorm,
-    fc1: Linear,
-    fc2: Linear,
+    fc1: Dense,
+    fc2: Dense,
     postshuffle: bool,
     unit: usize,
 }

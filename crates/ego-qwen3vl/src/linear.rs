@@ -1,0 +1,236 @@
+//! The model's linear layers, `x · Wᵀ + b`, laid out for the CPU.
+//!
+//! Two things differ from candle's `Linear`, both measured with
+//! `scripts/bench_qwen3vl.py` (see the crate's README section on performance):
+//! - The weight is stored transposed, `Wᵀ` contiguous (in, out). `gemm` multiplies a
+//!   contiguous right-hand side faster than the strided view `W.t()`; the vision
+//!   tower's time fell by about a fifth.
+//! - A single row (one decoded token) is split by output columns across the CPU's
+//!   threads: candle hands a one-row product to `gemm`'s matrix–vector path, which runs
+//!   on one thread, and decoding is that product on every weight, bound by memory
+//!   bandwidth.
+//!
+//! The tied `lm_head` keeps the embedding's row layout ([`Dense::rows`]): it only ever
+//! multiplies one row, and a transposed copy would double the largest matrix.
+
+use candle_core::{D, DType, Device, Module, Tensor, WithDType};
+use rayon::prelude::*;
+
+use crate::checkpoint::Weights;
+use crate::error::Result;
+
+/// Weights smaller than this (elements) are not worth splitting.
+const SPLIT_AT: usize = 1 << 20;
+
+#[derive(Debug, Clone)]
+enum Layout {
+    /// `Wᵀ`, (in, out) contiguous.
+    Transposed(Tensor),
+    /// `W`, (out, in), as stored.
+    Rows(Tensor),
+}
+
+/// A linear layer (see the module doc).
+#[derive(Debug, Clone)]
+pub(crate) struct Dense {
+    weight: Layout,
+    bias: Option<Tensor>,
+    /// Per thread, for one row: (its slice of the weight's outputs, of the bias);
+    /// empty when not split.
+    blocks: Vec<(Layout, Option<Tensor>)>,
+}
+
+/// `t` (rows, cols) transposed into a new contiguous tensor; on the CPU a
+/// cache-blocked copy over rayon (candle's strided copy is element by element).
+fn transposed(t: &Tensor) -> Result<Tensor> {
+    fn blocked<T: WithDType>(t: &Tensor) -> Result<Tensor> {
+        const B: usize = 32;
+        let (rows, cols) = t.dims2()?;
+        let src = t.flatten_all()?.to_vec1::<T>()?;
+        let mut dst = vec![T::zero(); rows * cols];
+        // Each task fills B output rows (= B source columns).
+        dst.par_chunks_mut(B * rows)
+            .enumerate()
+            .for_each(|(bj, out)| {
+                let c0 = bj * B;
+                let width = out.len() / rows;
+                for r0 in (0..rows).step_by(B) {
+                    for r in r0..(r0 + B).min(rows) {
+                        let line = &src[r * cols + c0..r * cols + c0 + width];
+                        for (j, v) in line.iter().enumerate() {
+                            out[j * rows + r] = *v;
+                        }
+                    }
+                }
+            });
+        Ok(Tensor::from_vec(dst, (cols, rows), &Device::Cpu)?)
+    }
+    if !matches!(t.device(), Device::Cpu) {
+        return Ok(t.t()?.contiguous()?);
+    }
+    let t = t.contiguous()?;
+    match t.dtype() {
+        DType::F32 => blocked::<f32>(&t),
+        DType::BF16 => blocked::<half::bf16>(&t),
+        DType::F16 => blocked::<half::f16>(&t),
+        _ => Ok(t.t()?.contiguous()?),
+    }
+}
+
+fn split(out: usize, inp: usize) -> Vec<(usize, usize)> {
+    let threads = rayon::current_num_threads();
+    if threads < 2 || out * inp < SPLIT_AT || out < threads * 64 {
+        return Vec::new();
+    }
+    let step = out.div_ceil(threads);
+    (0..out)
+        .step_by(step)
+        .map(|start| (start, step.min(out - start)))
+        .collect()
+}
+
+impl Dense {
+    /// `weight` (out, in) and an optional `bias` (out), stored transposed.
+    pub(crate) fn new(weight: &Tensor, bias: Option<Tensor>) -> Result<Dense> {
+        let (out, inp) = weight.dims2()?;
+        let wt = transposed(weight)?;
+        let blocks = split(out, inp)
+            .into_iter()
+            .map(|(start, len)| {
+                let b = bias.as_ref().map(|b| b.narrow(0, start, len)).transpose()?;
+                Ok((Layout::Transposed(wt.narrow(1, start, len)?), b))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Dense {
+            weight: Layout::Transposed(wt),
+            bias,
+            blocks,
+        })
+    }
+
+    /// `weight` (out, in) kept as it is: for a matrix only ever multiplied by one row.
+    pub(crate) fn rows(weight: Tensor) -> Result<Dense> {
+        let (out, inp) = weight.dims2()?;
+        let blocks = split(out, inp)
+            .into_iter()
+            .map(|(start, len)| Ok((Layout::Rows(weight.narrow(0, start, len)?), None)))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Dense {
+            weight: Layout::Rows(weight),
+            bias: None,
+            blocks,
+        })
+    }
+}
+
+/// `x2` (rows, in) times the layer's weight, plus its bias.
+fn product(x2: &Tensor, w: &Layout, bias: Option<&Tensor>) -> candle_core::Result<Tensor> {
+    let y = match w {
+        Layout::Transposed(wt) => x2.matmul(wt)?,
+        Layout::Rows(w) => x2.matmul(&w.t()?)?,
+    };
+    match bias {
+        Some(b) => y.broadcast_add(b),
+        None => Ok(y),
+    }
+}
+
+impl Module for Dense {
+    fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        let mut dims = x.dims().to_vec();
+        let inp = dims.pop().unwrap_or(1);
+        let rows = x.elem_count() / inp.max(1);
+        let x2 = x.contiguous()?.reshape((rows, inp))?;
+        let y = if rows == 1 && !self.blocks.is_empty() {
+            let parts = self
+                .blocks
+                .par_iter()
+                .map(|(w, b)| product(&x2, w, b.as_ref()))
+                .collect::<candle_core::Result<Vec<_>>>()?;
+            Tensor::cat(&parts, D::Minus1)?
+        } else {
+            product(&x2, &self.weight, self.bias.as_ref())?
+        };
+        dims.push(y.dim(1)?);
+        y.reshape(dims)
+    }
+}
+
+/// The linear layer `name` (`{name}.weight`, and `{name}.bias` when `bias`).
+pub(crate) fn linear(w: &Weights, name: &str, out: usize, inp: usize, bias: bool) -> Result<Dense> {
+    let weight = w.get(&format!("{name}.weight"), &[out, inp])?;
+    let bias = if bias {
+        Some(w.get(&format!("{name}.bias"), &[out])?)
+    } else {
+        None
+    };
+    Dense::new(&weight, bias)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn max_err(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_dtype(DType::F32)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    #[test]
+    fn transposed_weights_and_split_rows_equal_candles_linear() {
+        let dev = Device::Cpu;
+        let w = Tensor::randn(0f32, 1.0, (2100, 600), &dev).unwrap();
+        let b = Tensor::randn(0f32, 1.0, 2100, &dev).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let dense = pool.install(|| Dense::new(&w, Some(b.clone()))).unwrap();
+        let rows = pool.install(|| Dense::rows(w.clone())).unwrap();
+        assert_eq!(dense.blocks.len(), 3, "split over the pool's threads");
+        let reference = candle_nn::Linear::new(w.clone(), Some(b));
+        let no_bias = candle_nn::Linear::new(w, None);
+        for shape in [(1, 1, 600), (1, 5, 600), (2, 3, 600)] {
+            let x = Tensor::randn(0f32, 1.0, shape, &dev).unwrap();
+            let got = pool.install(|| dense.forward(&x)).unwrap();
+            let want = reference.forward(&x).unwrap();
+            assert_eq!(got.dims(), want.dims());
+            assert!(max_err(&got, &want) < 1e-3, "{shape:?}");
+            let got = pool.install(|| rows.forward(&x)).unwrap();
+            assert!(
+                max_err(&got, &no_bias.forward(&x).unwrap()) < 1e-3,
+                "rows {shape:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_blocked_transpose_is_a_transpose() {
+        let dev = Device::Cpu;
+        let values = |t: Tensor| t.to_dtype(DType::F32).unwrap().to_vec2::<f32>().unwrap();
+        for (r, c) in [(1, 1), (3, 70), (65, 33), (100, 1)] {
+            let t = Tensor::arange(0f32, (r * c) as f32, &dev)
+                .unwrap()
+                .reshape((r, c))
+                .unwrap();
+            for t in [t.clone(), t.to_dtype(DType::BF16).unwrap()] {
+                let want = values(t.t().unwrap().contiguous().unwrap());
+                assert!(
+                    values(transposed(&t).unwrap()) == want,
+                    "{:?} {r}x{c}",
+                    t.dtype()
+                );
+            }
+        }
+    }
+}
