@@ -106,29 +106,38 @@ impl Layer {
         let k = candle_nn::rotary_emb::rope(&k, &rope.cos, &rope.sin)?;
         let (k, v) = cache.append(&k, &v)?;
         let rep = a.heads / a.kv_heads;
-        let (k, v) = if rep == 1 {
-            (k, v)
-        } else {
-            let (b, kvh, s, d) = k.dims4()?;
-            let expand = |t: Tensor| -> candle_core::Result<Tensor> {
-                t.unsqueeze(2)?
-                    .expand((b, kvh, rep, s, d))?
-                    .reshape((b, kvh * rep, s, d))
-            };
-            (expand(k)?, expand(v)?)
-        };
         let scale = 1.0 / (a.head_dim as f64).sqrt();
-        let att = (q.matmul(&k.t()?.contiguous()?)? * scale)?;
-        let att = match mask {
-            Some(m) => att.broadcast_add(m)?,
-            None => att,
+        let softmax = |att: Tensor| -> candle_core::Result<Tensor> {
+            let dtype = att.dtype();
+            candle_nn::ops::softmax_last_dim(&att.to_dtype(DType::F32)?)?.to_dtype(dtype)
         };
-        let dtype = att.dtype();
-        let att = candle_nn::ops::softmax_last_dim(&att.to_dtype(DType::F32)?)?.to_dtype(dtype)?;
-        let o =
-            att.matmul(&v.contiguous()?)?
-                .transpose(1, 2)?
-                .reshape((b, l, a.heads * a.head_dim))?;
+        let o = if l == 1 {
+            // One new token (decoding): each KV head's `rep` query heads are the rows of
+            // one product over the cache as it lies, with no expanded or transposed copy
+            // of the whole cache per layer and token.
+            let qg = q.reshape((b, a.kv_heads, rep, a.head_dim))?;
+            let att = softmax((qg.matmul(&k.t()?)? * scale)?)?;
+            att.matmul(&v)?.reshape((b, a.heads, 1, a.head_dim))?
+        } else {
+            let (k, v) = if rep == 1 {
+                (k, v)
+            } else {
+                let (b, kvh, s, d) = k.dims4()?;
+                let expand = |t: Tensor| -> candle_core::Result<Tensor> {
+                    t.unsqueeze(2)?
+                        .expand((b, kvh, rep, s, d))?
+                        .reshape((b, kvh * rep, s, d))
+                };
+                (expand(k)?, expand(v)?)
+            };
+            let att = (q.matmul(&k.t()?.contiguous()?)? * scale)?;
+            let att = match mask {
+                Some(m) => att.broadcast_add(m)?,
+                None => att,
+            };
+            softmax(att)?.matmul(&v.contiguous()?)?
+        };
+        let o = o.transpose(1, 2)?.reshape((b, l, a.heads * a.head_dim))?;
         let x = (x + a.o.forward(&o)?)?;
         let hx = self.post_norm.forward(&x)?;
         let m = self
