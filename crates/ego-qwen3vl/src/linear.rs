@@ -1,7 +1,7 @@
 //! The model's linear layers, `x · Wᵀ + b`, laid out for the CPU.
 //!
 //! Two things differ from candle's `Linear`, both measured with
-//! `scripts/bench_qwen3vl.py` (see the crate's README section on performance):
+//! `scripts/bench_qwen3vl.py` (numbers in the repository README):
 //! - The weight is stored transposed, `Wᵀ` contiguous (in, out). `gemm` multiplies a
 //!   contiguous right-hand side faster than the strided view `W.t()`; the vision
 //!   tower's time fell by about a fifth.
