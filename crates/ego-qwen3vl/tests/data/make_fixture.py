@@ -283,6 +283,8 @@ def main():
     peft_model.save_pretrained(LORA)
     ac = json.loads((LORA / "adapter_config.json").read_text())
     ac["base_model_name_or_path"] = "tiny"  # not this machine's absolute path
+    # PEFT writes the target modules from a set, in hash order: sorted, reruns are identical.
+    ac["target_modules"] = sorted(ac["target_modules"])
     (LORA / "adapter_config.json").write_text(json.dumps(ac, indent=2, sort_keys=True))
     peft_model.eval()
     logits_lora, tokens_lora, margins_lora = first_logits_and_greedy(peft_model, inputs)
