@@ -89,12 +89,18 @@ pub enum ParseErrorKind {
     UnterminatedQuote,
     /// A speech action with nothing to say.
     EmptyUtterance,
+    /// A natural-language command without a single letter, or with the replacement
+    /// character of broken decoding (`��`, `1 2 3`): garbled model output, not a command.
+    NotText,
 }
 
 impl fmt::Display for ParseErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ParseErrorKind::Empty => f.write_str("no action"),
+            ParseErrorKind::NotText => {
+                f.write_str("not a command: no letters, or broken text (U+FFFD)")
+            }
             ParseErrorKind::MissingMagnitude => f.write_str("missing magnitude"),
             ParseErrorKind::UnreadableMagnitude => f.write_str("unreadable magnitude"),
             ParseErrorKind::NonFinite => f.write_str("non-finite magnitude"),

@@ -500,6 +500,10 @@ fn lex_number(s: &str) -> Result<(f64, &str), ParseErrorKind> {
 }
 
 fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorKind> {
+    // Garbled output must not reach a skill (a VLA would move the arms on it).
+    if phrase.contains('\u{fffd}') || !phrase.chars().any(char::is_alphabetic) {
+        return Err(ParseErrorKind::NotText);
+    }
     let text = straighten_quotes(phrase);
     Ok(match options.keywords.classify(phrase) {
         Class::Stop => Action::Stop,
@@ -744,6 +748,10 @@ mod tests {
         );
         assert_eq!(parse("stop").unwrap(), vec![Action::Stop]);
         assert_eq!(kind("Ask"), ParseErrorKind::EmptyUtterance);
+        assert_eq!(kind("\u{fffd}\u{fffd}\u{fffd}"), ParseErrorKind::NotText);
+        assert_eq!(kind("Pick up the \u{fffd}"), ParseErrorKind::NotText);
+        assert_eq!(kind("42 !!"), ParseErrorKind::NotText);
+        assert!(parse("拿起杯子").is_ok(), "letters of any script are text");
         assert_eq!(kind("Ask \"\""), ParseErrorKind::EmptyUtterance);
     }
 
@@ -757,7 +765,9 @@ mod tests {
     #[test]
     fn regression_comma_before_and_then_sliced_past_the_segment() {
         // Found by proptest: a `, ` candidate overlapping ` and then ` panicked on slicing.
-        assert_eq!(p("\u{ffe0}, and then "), "\u{ffe0}");
+        // (The multi-byte sign alone is no longer a command; a letter keeps it one.)
+        assert_eq!(p("\u{ffe0}x, and then "), "\u{ffe0}x");
+        assert_eq!(kind("\u{ffe0}, and then "), ParseErrorKind::NotText);
     }
 
     #[test]

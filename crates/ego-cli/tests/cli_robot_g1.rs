@@ -175,7 +175,7 @@ fn peers_ready(test: &str) -> bool {
 
 /// `egoactor run --robot g1 --enable` on `domain` against the sport/arm/voice
 /// stand-in (log in `dir/dds.jsonl`) and an image-server stand-in, deciding by
-/// replaying `replay`; `extra` flags are appended.
+/// replaying `replay` (unless `extra` has a `--policy`); `extra` flags are appended.
 fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&str]) -> Output {
     std::fs::create_dir_all(dir).unwrap();
     let (jpeg, log, replay_file) = (
@@ -217,11 +217,13 @@ fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&st
         &camera,
         "--speech",
         "none",
-        "--policy",
-        &replay_spec,
         "--instruction",
         "Greet the boy",
     ];
+    // Decisions replayed from `replay`, unless `extra` names another policy.
+    if !extra.contains(&"--policy") {
+        args.extend(["--policy", replay_spec.as_str()]);
+    }
     // scripts/test-in-netns.sh names the namespace's veth: DDS limited to it by name.
     let interface = std::env::var("EGO_G1_DDS_INTERFACE").ok();
     if let Some(name) = &interface {
@@ -381,5 +383,51 @@ fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
         "handed back to the walking controller"
     );
     assert!(commands.iter().any(|e| e["topic"] == "rt/dex3/left/cmd"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing() {
+    if !peers_ready("a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-native-{}", std::process::id()));
+    let fixture =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../ego-qwen3vl/tests/data/tiny");
+    let out = robot_episode(
+        &dir,
+        "34",
+        "",
+        &[
+            "--policy",
+            "native",
+            "--model-dir",
+            fixture.to_str().unwrap(),
+            "--cpu",
+            "--temperature",
+            "0",
+            "--max-new-tokens",
+            "8",
+            "--max-steps",
+            "2",
+        ],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "stdout: {stdout}\nstderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The random-weight model writes no action sequence: the episode ends on it.
+    assert!(stdout.contains("end: "), "{stdout}");
+    assert!(!stdout.contains("end: terminal action"), "{stdout}");
+    let requests = log_lines(&dir.join("dds.jsonl"));
+    let moved = requests.iter().any(|r| {
+        r["api_id"] == 7105
+            && r["parameter"]["velocity"]
+                .as_array()
+                .is_some_and(|v| v.iter().any(|x| x.as_f64() != Some(0.0)))
+    });
+    assert!(!moved, "an unparsed decision moved the robot: {requests:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -236,7 +236,7 @@ impl RobotArgs {
             .context("a robot episode needs --camera tcp://<robot>:5555 (the G1 image server)")?;
         anyhow::ensure!(
             !policy.policy.is_empty(),
-            "a robot episode needs --policy (http or replay:FILE)"
+            "a robot episode needs --policy (http, native, replay:FILE or stop)"
         );
         let decider = robot_policy(policy)?;
         let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
@@ -350,7 +350,7 @@ fn print_step(s: &ego_runtime::StepRecord) {
     }
 }
 
-/// The policies a robot episode can use: a server (http), a replay, or stop.
+/// The policies a robot episode can use: a server (http), the native engine, a replay, or stop.
 fn robot_policy(policy: &PolicyArgs) -> anyhow::Result<Box<dyn Policy + Send>> {
     Ok(match policy.spec()? {
         ego_eval::PolicySpec::Http(c) => Box::new(HttpPolicy::new(c)?),
@@ -369,8 +369,10 @@ fn robot_policy(policy: &PolicyArgs) -> anyhow::Result<Box<dyn Policy + Send>> {
                 lines,
             ))
         }
+        // The native engine in this process (a GPU build on the robot's computer).
+        ego_eval::PolicySpec::Shared(p) => Box::new(p),
         other => bail!(
-            "--policy {} needs the simulator; on a robot use http, replay:FILE or stop",
+            "--policy {} needs the simulator; on a robot use http, native, replay:FILE or stop",
             other.name()
         ),
     })
