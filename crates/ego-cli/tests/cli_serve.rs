@@ -128,9 +128,9 @@ fn serve_lists_the_model_and_answers_bad_requests_with_4xx() {
     let (status, _) = post(r#"{"messages": "hi"}"#);
     assert_eq!(status, 400);
     let (status, body) =
-        post(r#"{"messages": [{"role": "user", "content": "hi"}], "stream": true}"#);
+        post(r#"{"messages": [{"role": "user", "content": "hi"}], "stream": "yes"}"#);
     assert_eq!(status, 400);
-    assert!(body.contains("streaming"));
+    assert!(body.contains("`stream` must be a boolean"), "{body}");
     let (status, _) = post(
         r#"{"messages": [{"role": "user", "content": [{"type": "image_url", "image_url": {"url": "data:image/png;base64,AAAA"}}]}]}"#,
     );
@@ -151,4 +151,84 @@ fn serve_lists_the_model_and_answers_bad_requests_with_4xx() {
         "GET /v1/nope HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
     );
     assert_eq!(status, 404);
+}
+
+/// The body of a chunked HTTP/1.1 answer.
+fn dechunk(mut body: &str) -> String {
+    let mut out = String::new();
+    loop {
+        let (size, rest) = body.split_once("\r\n").expect("a chunk size line");
+        let n = usize::from_str_radix(size.trim(), 16).expect("a hex chunk size");
+        if n == 0 {
+            return out;
+        }
+        out.push_str(&rest[..n]);
+        body = rest[n..].strip_prefix("\r\n").expect("CRLF after a chunk");
+    }
+}
+
+#[test]
+fn streaming_answers_are_server_sent_chunks_that_add_up_to_the_answer() {
+    let server = start(&[]);
+    let request = |stream: bool| {
+        let body = format!(
+            r#"{{"messages": [{{"role": "user", "content": "Walk to the door"}}], "max_tokens": 12, "temperature": 0, "stream": {stream}}}"#
+        );
+        let host = server
+            .url
+            .trim_start_matches("http://")
+            .split('/')
+            .next()
+            .unwrap()
+            .to_string();
+        let mut s = TcpStream::connect(host).unwrap();
+        write!(
+            s,
+            "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        )
+        .unwrap();
+        let mut out = String::new();
+        s.read_to_string(&mut out).unwrap();
+        let (head, body) = out.split_once("\r\n\r\n").unwrap();
+        (head.to_string(), body.to_string())
+    };
+    let (_, whole) = request(false);
+    let whole: serde_json::Value = serde_json::from_str(&whole).unwrap();
+    let answer = whole["choices"][0]["message"]["content"].as_str().unwrap();
+
+    let (head, body) = request(true);
+    assert!(head.starts_with("HTTP/1.1 200"), "{head}");
+    assert!(head.contains("Content-Type: text/event-stream"), "{head}");
+    assert!(head.contains("Transfer-Encoding: chunked"), "{head}");
+    let events: Vec<String> = dechunk(&body)
+        .split("\n\n")
+        .filter(|e| !e.is_empty())
+        .map(|e| e.strip_prefix("data: ").expect("a data line").to_string())
+        .collect();
+    assert_eq!(events.last().map(String::as_str), Some("[DONE]"));
+    let chunks: Vec<serde_json::Value> = events[..events.len() - 1]
+        .iter()
+        .map(|e| serde_json::from_str(e).unwrap())
+        .collect();
+    assert!(
+        chunks
+            .iter()
+            .all(|c| c["object"] == "chat.completion.chunk")
+    );
+    assert_eq!(chunks[0]["choices"][0]["delta"]["role"], "assistant");
+    let streamed: String = chunks
+        .iter()
+        .filter_map(|c| c["choices"][0]["delta"]["content"].as_str())
+        .collect();
+    assert_eq!(
+        streamed, answer,
+        "the pieces add up to the non-streaming answer"
+    );
+    let last = chunks.last().unwrap();
+    assert_eq!(
+        last["choices"][0]["finish_reason"],
+        whole["choices"][0]["finish_reason"]
+    );
+    assert_eq!(last["usage"], whole["usage"]);
 }

@@ -552,10 +552,22 @@ impl Engine {
         messages: &[Message],
         options: &GenerateOptions,
     ) -> Result<Generation> {
+        self.generate_streaming(messages, options, &mut |_| true)
+    }
+
+    /// Answers `messages`, handing `on_text` each new piece of the answer's text as it
+    /// is decoded (whole characters only; special tokens skipped). `on_text` returning
+    /// `false` ends the generation there (a client that went away).
+    pub fn generate_streaming(
+        &mut self,
+        messages: &[Message],
+        options: &GenerateOptions,
+        on_text: &mut dyn FnMut(&str) -> bool,
+    ) -> Result<Generation> {
         let t0 = Instant::now();
         let prompt = self.prepare(messages)?;
         let prep = ms(t0.elapsed());
-        let mut g = self.generate_prompt(&prompt, options)?;
+        let mut g = self.generate_prompt_streaming(&prompt, options, on_text)?;
         g.timings.prepare_ms += prep;
         Ok(g)
     }
@@ -565,6 +577,22 @@ impl Engine {
         &mut self,
         prompt: &Prompt,
         options: &GenerateOptions,
+    ) -> Result<Generation> {
+        self.generate_prompt_streaming(prompt, options, &mut |_| true)
+    }
+
+    fn decode(&self, tokens: &[u32]) -> Result<String> {
+        self.tokenizer
+            .decode(tokens, true)
+            .map_err(|e| Error::Tokenizer(e.to_string()))
+    }
+
+    /// [`Engine::generate_prompt`], streaming as [`Engine::generate_streaming`] does.
+    pub fn generate_prompt_streaming(
+        &mut self,
+        prompt: &Prompt,
+        options: &GenerateOptions,
+        on_text: &mut dyn FnMut(&str) -> bool,
     ) -> Result<Generation> {
         if !(options.temperature.is_finite() && options.temperature >= 0.0) {
             return Err(Error::Request(format!(
@@ -589,6 +617,11 @@ impl Engine {
         let t0 = Instant::now();
         let mut steps = 0usize;
         let mut row = first;
+        // Incremental text as transformers' TextStreamer and TGI do it: tokens before
+        // `read` have been handed out; the text of `prefix..read` is decoded again with
+        // the new tokens, and what it grew by is handed out once it ends in whole
+        // characters (byte-level BPE may split one over tokens).
+        let (mut prefix, mut read) = (0usize, 0usize);
         while tokens.len() < options.max_new_tokens {
             let next = sample(&row, options, &mut rng);
             if options.stop_at_eos && self.stop_ids.contains(&next) {
@@ -596,6 +629,17 @@ impl Engine {
                 break;
             }
             tokens.push(next);
+            let before = self.decode(&tokens[prefix..read])?;
+            let now = self.decode(&tokens[prefix..])?;
+            if now.len() > before.len()
+                && now.is_char_boundary(before.len())
+                && !now.ends_with('\u{fffd}')
+            {
+                (prefix, read) = (read, tokens.len());
+                if !on_text(&now[before.len()..]) {
+                    break;
+                }
+            }
             if tokens.len() == options.max_new_tokens {
                 break;
             }
@@ -613,10 +657,14 @@ impl Engine {
         } else {
             0.0
         };
-        let text = self
-            .tokenizer
-            .decode(&tokens, true)
-            .map_err(|e| Error::Tokenizer(e.to_string()))?;
+        let (before, now) = (
+            self.decode(&tokens[prefix..read])?,
+            self.decode(&tokens[prefix..])?,
+        );
+        if now.len() > before.len() && now.is_char_boundary(before.len()) {
+            on_text(&now[before.len()..]);
+        }
+        let text = self.decode(&tokens)?;
         Ok(Generation {
             tokens,
             text,

@@ -369,3 +369,61 @@ fn native_policy_reports_engine_failures_as_engine_errors() {
         other => panic!("expected an engine error, got {other:?}"),
     }
 }
+
+#[test]
+fn streamed_pieces_make_the_answer_and_a_false_return_stops() {
+    let r = reference();
+    let mut e = engine(true);
+    let m = messages(&r);
+    for options in [
+        GenerateOptions {
+            max_new_tokens: 8,
+            temperature: 0.0,
+            ..GenerateOptions::default()
+        },
+        GenerateOptions {
+            max_new_tokens: 24,
+            temperature: 1.5,
+            seed: 7,
+            ..GenerateOptions::default()
+        },
+    ] {
+        let mut pieces: Vec<String> = Vec::new();
+        let g = e
+            .generate_streaming(&m, &options, &mut |t| {
+                pieces.push(t.to_string());
+                true
+            })
+            .unwrap();
+        assert_eq!(pieces.concat(), g.text, "{pieces:?}");
+        assert!(
+            pieces
+                .iter()
+                .all(|p| !p.is_empty() && !p.contains('\u{fffd}'))
+        );
+        assert_eq!(g.tokens, e.generate(&m, &options).unwrap().tokens);
+    }
+    let mut calls = 0;
+    let g = e
+        .generate_streaming(
+            &m,
+            &GenerateOptions {
+                max_new_tokens: 24,
+                temperature: 1.5,
+                seed: 7,
+                stop_at_eos: false,
+                ..GenerateOptions::default()
+            },
+            &mut |_| {
+                calls += 1;
+                false
+            },
+        )
+        .unwrap();
+    assert!(
+        g.tokens.len() < 24,
+        "stopped after the first piece: {}",
+        g.tokens.len()
+    );
+    assert!(calls >= 1);
+}

@@ -18,6 +18,7 @@ pub mod run;
 pub mod run_robot;
 pub mod sample_indices;
 pub mod serve;
+pub mod serve_stream;
 pub mod sim;
 pub mod sim_episodes;
 pub mod sim_render;

@@ -5,11 +5,12 @@ use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
-use ego_qwen3vl::{Engine, Error as EngineError, FinishReason, GenerateOptions};
+use ego_qwen3vl::{Engine, Error as EngineError, FinishReason, GenerateOptions, Message};
 use serde_json::{Value, json};
 use tiny_http::{Header, Method, Request, Response, Server};
 
-/// Serves `POST /v1/chat/completions` (non-streaming) and `GET /v1/models` with the native
+/// Serves `POST /v1/chat/completions` (`"stream": true` answers with server-sent events)
+/// and `GET /v1/models` with the native
 /// Qwen3-VL engine, one request at a time. Bad requests get a 4xx with an OpenAI-style
 /// `{"error": {"message", "type"}}` body. Prints `listening on http://ADDR/v1` on stdout
 /// once the socket is bound.
@@ -104,11 +105,6 @@ fn options(body: &Value, engine: &Engine, limit: usize) -> Result<GenerateOption
     if let Some(s) = number(body, "seed")? {
         o.seed = s as u64;
     }
-    if body.get("stream").and_then(Value::as_bool) == Some(true) {
-        return Err(bad(
-            "streaming is not supported; send `\"stream\": false`".into()
-        ));
-    }
     if body
         .get("n")
         .and_then(Value::as_u64)
@@ -119,37 +115,59 @@ fn options(body: &Value, engine: &Engine, limit: usize) -> Result<GenerateOption
     Ok(o)
 }
 
-fn chat(engine: &mut Engine, body: &[u8], limit: usize, seq: u64) -> Reply {
-    let body: Value = match serde_json::from_slice(body) {
-        Ok(v) => v,
-        Err(e) => {
-            return error(
-                400,
-                "invalid_request_error",
-                format!("the body is not JSON: {e}"),
-            );
-        }
-    };
+/// A chat request read and checked: its messages, options, and whether it streams.
+struct ChatRequest {
+    messages: Vec<Message>,
+    options: GenerateOptions,
+    stream: bool,
+}
+
+fn chat_request(engine: &Engine, body: &[u8], limit: usize) -> Result<ChatRequest, Reply> {
+    let body: Value = serde_json::from_slice(body).map_err(|e| {
+        error(
+            400,
+            "invalid_request_error",
+            format!("the body is not JSON: {e}"),
+        )
+    })?;
     if !body.is_object() {
-        return error(
+        return Err(error(
             400,
             "invalid_request_error",
             "the body must be a JSON object",
-        );
+        ));
     }
-    let opts = match options(&body, engine, limit) {
-        Ok(o) => o,
-        Err(r) => return r,
+    let options = options(&body, engine, limit)?;
+    let stream = match body.get("stream") {
+        None | Some(Value::Null) => false,
+        Some(Value::Bool(b)) => *b,
+        Some(_) => {
+            return Err(error(
+                400,
+                "invalid_request_error",
+                "`stream` must be a boolean",
+            ));
+        }
     };
-    let messages = match ego_qwen3vl::messages_from_openai(&body, None) {
-        Ok(m) => m,
-        Err(e) => return error(400, "invalid_request_error", e.to_string()),
-    };
-    match engine.generate(&messages, &opts) {
+    let messages = ego_qwen3vl::messages_from_openai(&body, None)
+        .map_err(|e| error(400, "invalid_request_error", e.to_string()))?;
+    Ok(ChatRequest {
+        messages,
+        options,
+        stream,
+    })
+}
+
+fn now_s() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+fn chat(engine: &mut Engine, messages: &[Message], opts: &GenerateOptions, seq: u64) -> Reply {
+    match engine.generate(messages, opts) {
         Ok(g) => {
-            let created = SystemTime::now()
-                .duration_since(UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs());
+            let created = now_s();
             let finish = match g.finish_reason {
                 FinishReason::Stop => "stop",
                 FinishReason::Length => "length",
@@ -257,8 +275,22 @@ impl Args {
                 },
                 (Method::Post, "/v1/chat/completions" | "/chat/completions") => {
                     seq += 1;
-                    match read_body(&mut req, self.max_request_bytes) {
-                        Ok(body) => chat(&mut engine, &body, self.max_tokens_limit, seq),
+                    let parsed = read_body(&mut req, self.max_request_bytes)
+                        .and_then(|body| chat_request(&engine, &body, self.max_tokens_limit));
+                    match parsed {
+                        Ok(c) if c.stream => {
+                            tracing::debug!(%path, "streaming request");
+                            super::serve_stream::stream_chat(
+                                &mut engine,
+                                req,
+                                &c.messages,
+                                &c.options,
+                                format!("chatcmpl-{seq}"),
+                                now_s(),
+                            );
+                            continue;
+                        }
+                        Ok(c) => chat(&mut engine, &c.messages, &c.options, seq),
                         Err(r) => r,
                     }
                 }
