@@ -173,10 +173,16 @@ fn peers_ready(test: &str) -> bool {
     have_python("cyclonedds, zmq, msgpack, numpy")
 }
 
-/// `egoactor run --robot g1 --enable` on `domain` against the sport/arm/voice
+/// `egoactor run --robot g1 [--enable]` on `domain` against the sport/arm/voice
 /// stand-in (log in `dir/dds.jsonl`) and an image-server stand-in, deciding by
 /// replaying `replay` (unless `extra` has a `--policy`); `extra` flags are appended.
-fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&str]) -> Output {
+fn robot_episode(
+    dir: &std::path::Path,
+    domain: &str,
+    replay: &str,
+    extra: &[&str],
+    enable: bool,
+) -> Output {
     std::fs::create_dir_all(dir).unwrap();
     let (jpeg, log, replay_file) = (
         dir.join("f.jpg"),
@@ -210,7 +216,6 @@ fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&st
         "g1",
         "--domain",
         domain,
-        "--enable",
         "--rpc-timeout",
         "1.0",
         "--camera",
@@ -220,6 +225,9 @@ fn robot_episode(dir: &std::path::Path, domain: &str, replay: &str, extra: &[&st
         "--instruction",
         "Greet the boy",
     ];
+    if enable {
+        args.push("--enable");
+    }
     // Decisions replayed from `replay`, unless `extra` names another policy.
     if !extra.contains(&"--policy") {
         args.extend(["--policy", replay_spec.as_str()]);
@@ -258,6 +266,7 @@ fn a_robot_episode_on_loopback() {
         "31",
         "Move forward 0.10 meters; Say hi to the boy\n",
         &[],
+        true,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -349,6 +358,7 @@ fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
             "--max-steps",
             "1",
         ],
+        true,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -411,6 +421,7 @@ fn a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing() 
             "--max-steps",
             "2",
         ],
+        true,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -429,5 +440,50 @@ fn a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing() 
                 .is_some_and(|v| v.iter().any(|x| x.as_f64() != Some(0.0)))
     });
     assert!(!moved, "an unparsed decision moved the robot: {requests:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn without_enable_gr00t_never_gets_the_arms() {
+    if !peers_ready("without_enable_gr00t_never_gets_the_arms") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-disarmed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (arm_log, gr00t_log) = (dir.join("arms.jsonl"), dir.join("gr00t.jsonl"));
+    let (_arms, _) = start(
+        "g1_lowlevel_standin.py",
+        &["--domain", "35", "--log", arm_log.to_str().unwrap()],
+    );
+    let (_gr00t, ready) = start("gr00t_standin.py", &["--log", gr00t_log.to_str().unwrap()]);
+    let url = format!(
+        "tcp://127.0.0.1:{}",
+        ready.split_whitespace().nth(1).unwrap()
+    );
+    let out = robot_episode(
+        &dir,
+        "35",
+        "Pick up the cup\n",
+        &["--gr00t", &url, "--max-steps", "1"],
+        false,
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "stdout: {stdout}\nstderr: {stderr}");
+    assert!(stderr.contains("the arms are disarmed too"), "{stderr}");
+    assert!(stdout.contains("Pick up the cup: failed"), "{stdout}");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(
+        log_lines(&arm_log).is_empty(),
+        "nothing reached the arms or hands"
+    );
+    assert!(
+        log_lines(&gr00t_log)
+            .iter()
+            .all(|e| e["endpoint"] != "get_action"),
+        "GR00T was not asked"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -62,7 +62,7 @@ pub struct RobotArgs {
     pub rpc_timeout: f64,
     /// The GR00T N1.5 inference server for manipulation (e.g. <tcp://192.168.123.222:5555>,
     /// `unitree_g1` data config). Its action chunks drive the arms (`rt/arm_sdk`) and the Dex3-1
-    /// hands; without it, manipulation commands report failure.
+    /// hands, once `--enable` arms the robot; without it, manipulation commands report failure.
     #[arg(long, value_name = "URL")]
     pub gr00t: Option<String>,
     /// Action chunks run per manipulation command (each up to 16 rows at --gr00t-hz).
@@ -268,10 +268,17 @@ impl RobotArgs {
             self.presets()?,
             1.0,
         );
-        if let Some(url) = &self.gr00t {
-            let camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
-            skills =
-                skills.with_manipulator(self.manipulator(url, &participant, &clock, camera)?);
+        match &self.gr00t {
+            // Disarmed means the arms too: nothing is sent on rt/arm_sdk without --enable.
+            Some(_) if !self.enable => eprintln!(
+                "the arms are disarmed too (no --enable): manipulation commands will be refused"
+            ),
+            Some(url) => {
+                let camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
+                skills =
+                    skills.with_manipulator(self.manipulator(url, &participant, &clock, camera)?);
+            }
+            None => {}
         }
         let mut agent_loop = Agent::new(config, decider)?;
         let record = agent_loop.run(
