@@ -427,3 +427,38 @@ fn streamed_pieces_make_the_answer_and_a_false_return_stops() {
     );
     assert!(calls >= 1);
 }
+
+#[test]
+fn f16_and_f32_copies_of_the_checkpoint_give_the_reference_logits() {
+    use candle_core::DType;
+    let r = reference();
+    let want: Vec<f32> = tensors()["logits_base"].to_vec1().unwrap();
+    let m = messages(&r);
+    for dtype in [DType::F16, DType::F32] {
+        let dir = edited_copy(&format!("{dtype:?}"), |dir| {
+            for entry in std::fs::read_dir(dir).unwrap() {
+                let p = entry.unwrap().path();
+                if p.extension().is_some_and(|e| e == "safetensors") {
+                    let converted: std::collections::HashMap<String, candle_core::Tensor> =
+                        candle_core::safetensors::load(&p, &candle_core::Device::Cpu)
+                            .unwrap()
+                            .into_iter()
+                            .map(|(k, t)| (k, t.to_dtype(dtype).unwrap()))
+                            .collect();
+                    candle_core::safetensors::save(&converted, &p).unwrap();
+                }
+            }
+        });
+        let mut e = Engine::load(&dir, &LoadOptions::default()).unwrap();
+        let got = e.first_logits(&e.prepare(&m).unwrap()).unwrap();
+        let err = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        eprintln!("{dtype:?} checkpoint: max abs err {err:e}");
+        // bf16 → f16 is exact for the fixture's weights bar the smallest (subnormal) ones.
+        assert!(err <= 1e-3, "{dtype:?}: max abs err {err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
