@@ -352,6 +352,8 @@ fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
             &url,
             "--gr00t-chunks",
             "2",
+            "--gr00t-steps",
+            "12",
             // Generous for a loaded 2-core CI machine; the robot default is 0.25 s.
             "--arm-state-age",
             "1.0",

@@ -71,6 +71,9 @@ pub struct RobotArgs {
     /// Rows of an action chunk per second (the rate the policy's data was recorded at).
     #[arg(long, default_value_t = 30.0, requires = "gr00t")]
     pub gr00t_hz: f64,
+    /// Rows executed from each 16-row chunk before asking again (NVIDIA's examples run 12).
+    #[arg(long, default_value_t = 16, requires = "gr00t")]
+    pub gr00t_steps: usize,
     /// How long to wait for each GR00T answer, seconds.
     #[arg(long, default_value_t = 5.0, requires = "gr00t")]
     pub gr00t_timeout: f64,
@@ -310,6 +313,7 @@ impl RobotArgs {
     ) -> anyhow::Result<Box<dyn ego_g1::Manipulator>> {
         let arm_config = ArmConfig {
             action_hz: self.gr00t_hz,
+            steps_per_chunk: self.gr00t_steps,
             arm_max_speed: self.arm_max_speed,
             max_state_age_s: self.arm_state_age,
             ..ArmConfig::default()
