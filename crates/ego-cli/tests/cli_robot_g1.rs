@@ -326,23 +326,33 @@ fn an_unknown_interface_is_refused_before_anything_is_sent() {
     );
 }
 
+/// The arm/hand stand-in on `domain` and the GR00T stand-in, logging into `dir`:
+/// (the peers, the GR00T URL, the arm log, the GR00T log).
+fn arm_and_gr00t_standins(
+    dir: &std::path::Path,
+    domain: &str,
+) -> ([Peer; 2], String, std::path::PathBuf, std::path::PathBuf) {
+    std::fs::create_dir_all(dir).unwrap();
+    let (arm_log, gr00t_log) = (dir.join("arms.jsonl"), dir.join("gr00t.jsonl"));
+    let (arms, _) = start(
+        "g1_lowlevel_standin.py",
+        &["--domain", domain, "--log", arm_log.to_str().unwrap()],
+    );
+    let (gr00t, ready) = start("gr00t_standin.py", &["--log", gr00t_log.to_str().unwrap()]);
+    let url = format!(
+        "tcp://127.0.0.1:{}",
+        ready.split_whitespace().nth(1).unwrap()
+    );
+    ([arms, gr00t], url, arm_log, gr00t_log)
+}
+
 #[test]
 fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
     if !peers_ready("a_robot_episode_with_gr00t_on_the_arms_and_hands") {
         return;
     }
     let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-gr00t-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (arm_log, gr00t_log) = (dir.join("arms.jsonl"), dir.join("gr00t.jsonl"));
-    let (_arms, _) = start(
-        "g1_lowlevel_standin.py",
-        &["--domain", "33", "--log", arm_log.to_str().unwrap()],
-    );
-    let (_gr00t, ready) = start("gr00t_standin.py", &["--log", gr00t_log.to_str().unwrap()]);
-    let url = format!(
-        "tcp://127.0.0.1:{}",
-        ready.split_whitespace().nth(1).unwrap()
-    );
+    let (_peers, url, arm_log, gr00t_log) = arm_and_gr00t_standins(&dir, "33");
     let out = robot_episode(
         &dir,
         "33",
@@ -451,17 +461,7 @@ fn without_enable_gr00t_never_gets_the_arms() {
         return;
     }
     let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-disarmed-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (arm_log, gr00t_log) = (dir.join("arms.jsonl"), dir.join("gr00t.jsonl"));
-    let (_arms, _) = start(
-        "g1_lowlevel_standin.py",
-        &["--domain", "35", "--log", arm_log.to_str().unwrap()],
-    );
-    let (_gr00t, ready) = start("gr00t_standin.py", &["--log", gr00t_log.to_str().unwrap()]);
-    let url = format!(
-        "tcp://127.0.0.1:{}",
-        ready.split_whitespace().nth(1).unwrap()
-    );
+    let (_peers, url, arm_log, gr00t_log) = arm_and_gr00t_standins(&dir, "35");
     let out = robot_episode(
         &dir,
         "35",
