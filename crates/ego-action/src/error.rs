@@ -43,8 +43,10 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Why a phrase of model output could not be read, and where.
+///
+/// `Display` shows the fragment with control characters escaped and cut to
+/// 200 characters: model text reaches terminals through it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{kind} in `{fragment}` at bytes {}..{}", span.start, span.end)]
 pub struct ParseError {
     /// What was wrong.
     pub kind: ParseErrorKind,
@@ -52,6 +54,24 @@ pub struct ParseError {
     pub span: Range<usize>,
     /// The offending phrase.
     pub fragment: String,
+}
+
+impl fmt::Display for ParseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        const SHOWN: usize = 200;
+        let fragment = crate::normalize::escape_controls(&self.fragment);
+        let (shown, ellipsis) = match fragment.char_indices().nth(SHOWN) {
+            Some((i, _)) => (&fragment[..i], "\u{2026}"),
+            None => (&fragment[..], ""),
+        };
+        write!(
+            f,
+            "{} in `{shown}{ellipsis}` at bytes {}..{}",
+            self.kind,
+            self.span.start,
+            self.span.end
+        )
+    }
 }
 
 /// The kinds of parse error.
@@ -89,18 +109,35 @@ pub enum ParseErrorKind {
     UnterminatedQuote,
     /// A speech action with nothing to say.
     EmptyUtterance,
-    /// A natural-language command without a single letter, or with the replacement
-    /// character of broken decoding (`��`, `1 2 3`): garbled model output, not a command.
+    /// A natural-language command without a single letter, with the replacement
+    /// character of broken decoding, or with a control character (`��`, `1 2 3`):
+    /// garbled model output, not a command.
     NotText,
+    /// A phrase that is none of the kinds of action: no motion, and no stop,
+    /// speech, preset or manipulation verb of the keyword table at its start
+    /// (`Error: CUDA out of memory`, `I'm sorry, I cannot help with that.`,
+    /// `Rotate the plan`), or a word that mixes Latin with another script (a
+    /// Cyrillic `Т` in `Тurn`). Nothing runs on it.
+    Unrecognized,
+    /// A motion verb with a magnitude but no direction (`Turn 30 degrees`,
+    /// `Move 2 meters`).
+    MissingDirection,
+    /// Model output longer than the parser reads.
+    TooLong {
+        /// Its length, bytes.
+        len: usize,
+        /// The limit, bytes ([`crate::ParseOptions::max_input_bytes`]).
+        limit: usize,
+    },
 }
 
 impl fmt::Display for ParseErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ParseErrorKind::Empty => f.write_str("no action"),
-            ParseErrorKind::NotText => {
-                f.write_str("not a command: no letters, or broken text (U+FFFD)")
-            }
+            ParseErrorKind::NotText => f.write_str(
+                "not a command: no letters, broken text (U+FFFD) or control characters",
+            ),
             ParseErrorKind::MissingMagnitude => f.write_str("missing magnitude"),
             ParseErrorKind::UnreadableMagnitude => f.write_str("unreadable magnitude"),
             ParseErrorKind::NonFinite => f.write_str("non-finite magnitude"),
@@ -119,6 +156,13 @@ impl fmt::Display for ParseErrorKind {
             ParseErrorKind::UnsupportedDirection(d) => write!(f, "unsupported direction `{d}`"),
             ParseErrorKind::UnterminatedQuote => f.write_str("unterminated quote"),
             ParseErrorKind::EmptyUtterance => f.write_str("speech without an utterance"),
+            ParseErrorKind::Unrecognized => f.write_str(
+                "unrecognized action (no motion, stop, speech, preset or manipulation verb)",
+            ),
+            ParseErrorKind::MissingDirection => f.write_str("motion without a direction"),
+            ParseErrorKind::TooLong { len, limit } => {
+                write!(f, "model output of {len} bytes beyond the limit of {limit} bytes")
+            }
         }
     }
 }

@@ -1,12 +1,16 @@
 //! Keyword routing of natural language actions, extendable from TOML.
 //!
 //! The paper routes NLAs by keyword triggers: speech keywords go to
-//! text-to-speech, interaction keywords to preset motions, everything else to
-//! the manipulation policy. A user file extends (or replaces) the defaults:
+//! text-to-speech, interaction keywords to preset motions, manipulation verbs
+//! to the manipulation policy. The set is closed: a phrase that starts with no
+//! keyword is not an action at all ([`crate::ParseErrorKind::Unrecognized`]).
+//! The built-in table is `default_keywords.toml` beside this file (its verb
+//! lists and their sources are there). A user file extends (or replaces) it:
 //!
 //! ```toml
 //! # extend_defaults = true        # false: use only what this file lists
 //! stop = ["halt"]                 # whole-phrase matches
+//! manipulation = ["stir", "fold"] # verbs matched at the start of the phrase
 //!
 //! [[speech]]
 //! keyword = "shout"               # matched at the start of the phrase
@@ -18,6 +22,7 @@
 //! ```
 
 use std::path::Path;
+use std::sync::LazyLock;
 
 use serde::Deserialize;
 
@@ -54,6 +59,7 @@ pub struct KeywordTable {
     stop: Vec<String>,
     speech: Vec<SpeechKeyword>,
     preset: Vec<PresetKeyword>,
+    manipulation: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -67,11 +73,31 @@ struct KeywordFile {
     speech: Vec<SpeechKeyword>,
     #[serde(default)]
     preset: Vec<PresetKeyword>,
+    #[serde(default)]
+    manipulation: Vec<String>,
 }
 
 fn yes() -> bool {
     true
 }
+
+/// The built-in table's source.
+const DEFAULT_TABLE: &str = include_str!("default_keywords.toml");
+
+static DEFAULT: LazyLock<KeywordTable> = LazyLock::new(|| {
+    let empty = KeywordTable {
+        stop: Vec::new(),
+        speech: Vec::new(),
+        preset: Vec::new(),
+        manipulation: Vec::new(),
+    };
+    // The file is part of this crate and a unit test parses it: this cannot fail at run time.
+    #[allow(clippy::expect_used)]
+    toml::from_str::<KeywordFile>(DEFAULT_TABLE)
+        .map_err(|e| e.to_string())
+        .and_then(|file| empty.extended(file, Path::new("default_keywords.toml")).map_err(|e| e.to_string()))
+        .expect("the built-in keyword table is valid")
+});
 
 /// What a phrase was classified as.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,39 +110,13 @@ pub(crate) enum Class<'t> {
     },
     Preset(&'t str),
     Manipulation,
+    /// No keyword at the start: not an action.
+    Unrecognized,
 }
 
 impl Default for KeywordTable {
     fn default() -> KeywordTable {
-        let speech = |k: &str, quoted: bool| SpeechKeyword {
-            keyword: k.into(),
-            verb: None,
-            quoted,
-        };
-        let preset = |k: &str, p: &str| PresetKeyword {
-            keyword: k.into(),
-            preset: p.into(),
-        };
-        KeywordTable {
-            stop: vec!["stop and no action".into(), "stop".into()],
-            speech: vec![
-                speech("speak", false),
-                speech("ask", false),
-                speech("tell", false),
-                speech("say", true),
-            ],
-            preset: vec![
-                preset("say hi", "say_hi"),
-                preset("say hello", "say_hi"),
-                preset("greet", "say_hi"),
-                preset("wave", "wave"),
-                preset("shake hands", "shake_hands"),
-                preset("shake hand", "shake_hands"),
-                preset("confirm", "confirm"),
-                preset("deny", "deny"),
-                preset("nod", "nod"),
-            ],
-        }
+        DEFAULT.clone()
     }
 }
 
@@ -127,41 +127,50 @@ impl KeywordTable {
             path: origin.to_path_buf(),
             source: Box::new(source),
         })?;
-        let mut table = if file.extend_defaults {
+        let base = if file.extend_defaults {
             KeywordTable::default()
         } else {
             KeywordTable {
                 stop: Vec::new(),
                 speech: Vec::new(),
                 preset: Vec::new(),
+                manipulation: Vec::new(),
             }
         };
+        base.extended(file, origin)
+    }
+
+    fn extended(mut self, file: KeywordFile, origin: &Path) -> Result<KeywordTable> {
         let invalid = |what: &str, value: &str| Error::InvalidKeyword {
             path: origin.to_path_buf(),
             message: format!("{what} {value:?} must hold at least one letter or digit"),
         };
-        for s in file.stop {
-            let n = normalize(&s);
-            if n.is_empty() {
-                return Err(invalid("stop keyword", &s));
+        let word = |what: &str, s: &str| {
+            let n = normalize(s);
+            if n.is_empty() || !n.chars().any(char::is_alphanumeric) {
+                Err(invalid(what, s))
+            } else {
+                Ok(n)
             }
-            table.stop.push(n);
+        };
+        for s in file.stop {
+            self.stop.push(word("stop keyword", &s)?);
         }
         for mut s in file.speech {
-            s.keyword = normalize(&s.keyword);
-            if s.keyword.is_empty() {
-                return Err(invalid("speech keyword", &s.keyword));
-            }
-            table.speech.push(s);
+            s.keyword = word("speech keyword", &s.keyword)?;
+            self.speech.push(s);
         }
         for mut p in file.preset {
-            p.keyword = normalize(&p.keyword);
-            if p.keyword.is_empty() || p.preset.trim().is_empty() {
-                return Err(invalid("preset keyword", &p.keyword));
+            p.keyword = word("preset keyword", &p.keyword)?;
+            if p.preset.trim().is_empty() {
+                return Err(invalid("preset id of", &p.keyword));
             }
-            table.preset.push(p);
+            self.preset.push(p);
         }
-        Ok(table)
+        for m in file.manipulation {
+            self.manipulation.push(word("manipulation verb", &m)?);
+        }
+        Ok(self)
     }
 
     /// A table from a TOML file.
@@ -188,8 +197,15 @@ impl KeywordTable {
         &self.preset
     }
 
-    /// Whether `phrase` starts with any trigger of this table (used to decide
-    /// where `, ` and ` and ` separate two actions).
+    /// The manipulation verbs (normalised: lowercase, single spaces).
+    pub fn manipulation_verbs(&self) -> &[String] {
+        &self.manipulation
+    }
+
+    /// Whether `phrase` starts with a stop, speech or preset trigger (used to
+    /// decide where `, ` and ` and ` separate two actions; manipulation verbs
+    /// are left out so that `Pick up the cup and place it on the desk` stays
+    /// one command).
     pub(crate) fn starts_any(&self, phrase: &str) -> bool {
         let n = normalize(phrase);
         self.stop.iter().any(|k| starts_with_word(&n, k))
@@ -225,7 +241,13 @@ impl KeywordTable {
                 best = Some((len, Class::Preset(&p.preset)));
             }
         }
-        best.map_or(Class::Manipulation, |(_, c)| c)
+        for m in &self.manipulation {
+            let len = m.len();
+            if starts_with_word(&n, m) && best.is_none_or(|(l, _)| len > l) {
+                best = Some((len, Class::Manipulation));
+            }
+        }
+        best.map_or(Class::Unrecognized, |(_, c)| c)
     }
 }
 
@@ -272,7 +294,8 @@ mod tests {
         let t = KeywordTable::default();
         assert_eq!(t.classify("Stop and no action"), Class::Stop);
         assert_eq!(t.classify("STOP"), Class::Stop);
-        assert_eq!(t.classify("Stop the fan"), Class::Manipulation);
+        assert_eq!(t.classify("Stop the fan"), Class::Unrecognized);
+        assert_eq!(t.classify("Turn off the fan"), Class::Manipulation);
         assert_eq!(t.classify("Say hi to the boy"), Class::Preset("say_hi"));
         assert!(matches!(
             t.classify("Say \"hi\""),
@@ -290,8 +313,25 @@ mod tests {
             t.classify("Confirm with the woman in front of you"),
             Class::Preset("confirm")
         );
-        assert_eq!(t.classify("Asking is fine"), Class::Manipulation);
+        assert_eq!(t.classify("Asking is fine"), Class::Unrecognized);
         assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
+        assert_eq!(t.classify("Pour from the bottle into the cup"), Class::Manipulation);
+        assert_eq!(t.classify("Shake head at the man"), Class::Preset("deny"));
+        for junk in ["null", "Error: CUDA out of memory", "I'm sorry", "<html>", "Picking"] {
+            assert_eq!(t.classify(junk), Class::Unrecognized, "{junk}");
+        }
+    }
+
+    #[test]
+    fn the_built_in_table_parses_and_holds_the_papers_verbs() {
+        let t = KeywordTable::default();
+        for v in ["pick up", "grab", "grasp", "pull", "place", "open", "close", "wash", "pour",
+            "turn on", "turn off", "point to", "drop", "put", "clean"] {
+            assert!(t.manipulation_verbs().iter().any(|m| m == v), "{v}");
+        }
+        for bad in ["move", "go", "walk", "turn", "stop", "rotate"] {
+            assert!(!t.manipulation_verbs().iter().any(|m| m == bad), "{bad}");
+        }
     }
 
     #[test]
@@ -303,6 +343,10 @@ mod tests {
         .unwrap();
         assert_eq!(t.classify("halt"), Class::Stop);
         assert_eq!(t.classify("High five the kid"), Class::Preset("high_five"));
+        let t = KeywordTable::from_toml_str("manipulation = [\"Stir\"]", Path::new("k.toml"))
+            .unwrap();
+        assert_eq!(t.classify("stir the soup"), Class::Manipulation);
+        assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
         assert_eq!(t.classify("Wave to the man"), Class::Preset("wave"));
     }
 
@@ -313,8 +357,9 @@ mod tests {
             Path::new("k.toml"),
         )
         .unwrap();
-        assert_eq!(t.classify("Wave to the man"), Class::Manipulation);
-        assert_eq!(t.classify("stop"), Class::Manipulation);
+        assert_eq!(t.classify("Wave to the man"), Class::Unrecognized);
+        assert_eq!(t.classify("stop"), Class::Unrecognized);
+        assert_eq!(t.classify("halt"), Class::Stop);
     }
 
     #[test]
@@ -325,5 +370,8 @@ mod tests {
         assert!(e.to_string().contains("colour"), "{e}");
         let e = KeywordTable::from_toml_str("stop = [\"  \"]", Path::new("k.toml")).unwrap_err();
         assert!(e.to_string().contains("k.toml"), "{e}");
+        let e = KeywordTable::from_toml_str("manipulation = [\"--\"]", Path::new("k.toml"))
+            .unwrap_err();
+        assert!(e.to_string().contains("manipulation verb"), "{e}");
     }
 }

@@ -23,6 +23,7 @@ mod f1;
 mod json;
 mod keywords;
 mod motion;
+mod normalize;
 mod parse;
 
 pub use self::action::{Action, Interaction, Manipulation, Route, STOP_TEXT, Speech, print};
@@ -31,4 +32,5 @@ pub use self::error::{Error, ParseError, ParseErrorKind, Result};
 pub use self::f1::{tokens, unigram_f1};
 pub use self::keywords::{KeywordTable, PresetKeyword, SpeechKeyword};
 pub use self::motion::{Axis, Motion, MotionKind};
+pub use self::normalize::escape_controls;
 pub use self::parse::{ParseOptions, Parsed, parse, parse_spanned, parse_with};

@@ -14,20 +14,33 @@
 //!   metres (meter(s), metre(s), m), centimetres (centimeter(s), cm) or
 //!   millimetres; a bare number is degrees or metres; a negative magnitude flips
 //!   the direction; `by`/`for` after the direction is skipped;
-//! - aliases `Move left/right d` and `Sidewalk left d`/`Strafe left d` for the
-//!   sidewalk, `Move back d` for backward.
+//! - motion synonyms: `Rotate`/`Spin left d` are turns; `Walk`/`Go`/`Step`
+//!   `forward`/`ahead`/`straight`/`back(ward)` are moves; `Move`/`Walk`/`Go`/
+//!   `Step`/`Strafe`/`Sidestep`/`Side-step`/`Sidewalk left d` and `Left
+//!   strafe d` are sidewalks; `Look upward d`; a bare `Rise d`/`Lower d`, `Stand
+//!   up d` and `Crouch (down) d` change the height;
+//! - what [`crate::normalize`] removes first: invisible characters, NFKC
+//!   compatibility forms, Markdown emphasis and code spans, quotes around the
+//!   whole answer or around one phrase.
 //!
 //! A phrase that starts like an SLA (`Turn left`, `Move forward`, …) must carry
 //! a readable magnitude, or it is an error naming its byte range: it is never
-//! passed on as a manipulation command.
+//! passed on as a manipulation command. A motion verb followed by a number
+//! (`Turn 30 degrees`) is [`ParseErrorKind::MissingDirection`]. Any other
+//! phrase must start with a keyword of the table (stop, speech, preset or
+//! manipulation verb), or it is [`ParseErrorKind::Unrecognized`]: the set of
+//! natural language actions is closed.
 
 use std::ops::Range;
 use std::sync::LazyLock;
+
+use unicode_script::{Script, UnicodeScript};
 
 use crate::action::{Action, Interaction, Manipulation, Speech};
 use crate::error::{ParseError, ParseErrorKind};
 use crate::keywords::{Class, KeywordTable, is_quote};
 use crate::motion::{Motion, MotionKind};
+use crate::normalize::{normalize, wrapped_in_quotes};
 
 /// Parser settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +51,9 @@ pub struct ParseOptions {
     pub max_meters: f64,
     /// The NLA keyword table.
     pub keywords: KeywordTable,
+    /// Longest model output read, bytes (default 64 KiB; an answer of a few
+    /// hundred tokens is a few KiB). Longer text is [`ParseErrorKind::TooLong`].
+    pub max_input_bytes: usize,
 }
 
 impl Default for ParseOptions {
@@ -46,6 +62,7 @@ impl Default for ParseOptions {
             max_degrees: 360.0,
             max_meters: 5.0,
             keywords: KeywordTable::default(),
+            max_input_bytes: 64 * 1024,
         }
     }
 }
@@ -74,8 +91,39 @@ pub fn parse_with(text: &str, options: &ParseOptions) -> Result<Vec<Action>, Par
         .collect())
 }
 
-/// Parses model output, keeping each action's byte range.
-pub fn parse_spanned(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, ParseError> {
+/// Parses model output, keeping each action's byte range (into `original`).
+pub fn parse_spanned(original: &str, options: &ParseOptions) -> Result<Vec<Parsed>, ParseError> {
+    if original.len() > options.max_input_bytes {
+        let cut = (0..=options.max_input_bytes.min(80))
+            .rev()
+            .find(|&i| original.is_char_boundary(i))
+            .unwrap_or(0);
+        return Err(ParseError {
+            kind: ParseErrorKind::TooLong {
+                len: original.len(),
+                limit: options.max_input_bytes,
+            },
+            span: 0..original.len(),
+            fragment: original[..cut].to_string(),
+        });
+    }
+    let normalized = normalize(original);
+    let back = |e: ParseError| {
+        let span = normalized.original_span(e.span);
+        ParseError {
+            fragment: original[span.clone()].to_string(),
+            span,
+            kind: e.kind,
+        }
+    };
+    let mut parsed = parse_normalized(&normalized.text, options).map_err(back)?;
+    for p in &mut parsed {
+        p.span = normalized.original_span(p.span.clone());
+    }
+    Ok(parsed)
+}
+
+fn parse_normalized(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, ParseError> {
     let segments = split_hard(text, 0)?;
     let mut out = Vec::new();
     for seg in segments {
@@ -244,6 +292,11 @@ fn clean(text: &str, range: Range<usize>) -> Range<usize> {
         }
         let s = &text[a..b];
         b = a + s.trim_end_matches(['.', ',']).len();
+        let chars: Vec<char> = text[a..b].chars().collect();
+        if wrapped_in_quotes(&chars) {
+            a += chars[0].len_utf8();
+            b -= chars[chars.len() - 1].len_utf8();
+        }
         if (a, b) == before {
             return a..b;
         }
@@ -281,50 +334,144 @@ fn starts_action(phrase: &str, options: &ParseOptions) -> bool {
     sla_head(phrase).is_some() || options.keywords.starts_any(phrase)
 }
 
-/// The head of an SLA-shaped phrase: its kind (or an unsupported direction)
-/// and the byte offset where the magnitude starts.
-fn sla_head(phrase: &str) -> Option<(Result<MotionKind, String>, usize)> {
-    let (w1, e1) = letters(phrase, 0)?;
-    let after = &phrase[e1..];
+/// Why an SLA-shaped phrase has no motion kind.
+#[derive(Debug, Clone, PartialEq)]
+enum HeadError {
+    /// `Look left`: the head only pitches.
+    UnsupportedDirection(String),
+    /// `Turn 30 degrees`.
+    MissingDirection,
+}
+
+/// The head of an SLA-shaped phrase: its kind (or why it has none) and the
+/// byte offset where the magnitude starts.
+fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
+    let (w1, e1) = word(phrase, 0)?;
+    let (verb, after_verb) = match (w1.as_str(), next_word(phrase, e1)) {
+        ("side", Some((w, e))) if w == "step" => ("sidestep".to_string(), e),
+        _ => (w1, e1),
+    };
+    let next = next_word(phrase, after_verb);
+    let direction = next.as_ref().map(|(w, _)| w.as_str());
+    // Where the direction word ends (used only where one matched).
+    let next_end = next.as_ref().map_or(after_verb, |(_, e)| *e);
+    let number_at = |at: usize| starts_with_number(&phrase[at..]).then_some(at);
+    use MotionKind as K;
+    let (kind, end) = match verb.as_str() {
+        "turn" | "rotate" | "spin" => match direction {
+            Some("left") => (Ok(K::TurnLeft), next_end),
+            Some("right") => (Ok(K::TurnRight), next_end),
+            _ => (Err(HeadError::MissingDirection), number_at(after_verb)?),
+        },
+        "look" => match direction {
+            Some("up" | "upward" | "upwards") => (Ok(K::LookUp), next_end),
+            Some("down" | "downward" | "downwards") => (Ok(K::LookDown), next_end),
+            Some(d @ ("left" | "right")) => {
+                (Err(HeadError::UnsupportedDirection(d.to_string())), next_end)
+            }
+            _ => (Err(HeadError::MissingDirection), number_at(after_verb)?),
+        },
+        "move" | "walk" | "go" | "step" => match direction {
+            Some("forward" | "forwards" | "ahead" | "straight") => (Ok(K::MoveForward), next_end),
+            Some("backward" | "backwards" | "back") => (Ok(K::MoveBackward), next_end),
+            Some("left") => (Ok(K::SidewalkLeft), next_end),
+            Some("right") => (Ok(K::SidewalkRight), next_end),
+            _ => (Err(HeadError::MissingDirection), number_at(after_verb)?),
+        },
+        "sidewalk" | "strafe" | "sidestep" => match direction {
+            Some("left") => (Ok(K::SidewalkLeft), next_end),
+            Some("right") => (Ok(K::SidewalkRight), next_end),
+            _ => (Err(HeadError::MissingDirection), number_at(after_verb)?),
+        },
+        "left" | "right" => match direction {
+            Some("sidewalk" | "sidestep" | "strafe") => {
+                let kind = if verb == "left" { K::SidewalkLeft } else { K::SidewalkRight };
+                (Ok(kind), next_end)
+            }
+            _ => return None,
+        },
+        "rise" => match direction {
+            Some("up") => (Ok(K::RiseUp), next_end),
+            _ => (Ok(K::RiseUp), number_at(after_verb)?),
+        },
+        "stand" => match direction {
+            Some("up") => (Ok(K::RiseUp), next_end),
+            _ => return None,
+        },
+        "lower" | "crouch" | "squat" => match direction {
+            Some("down") => (Ok(K::LowerDown), next_end),
+            _ => (Ok(K::LowerDown), number_at(after_verb)?),
+        },
+        _ => return None,
+    };
+    Some((kind, end))
+}
+
+/// Whether `s` (after white space and a `by`/`for`) starts with a number.
+fn starts_with_number(s: &str) -> bool {
+    let s = skip_filler(s);
+    let s = s
+        .strip_prefix(['-', '+', '\u{2212}'])
+        .unwrap_or(s);
+    s.starts_with(|c: char| c.is_ascii_digit())
+        || (s.starts_with('.') && s[1..].starts_with(|c: char| c.is_ascii_digit()))
+}
+
+/// `s` without leading white space and one `by ` or `for `.
+fn skip_filler(s: &str) -> &str {
+    let mut rest = s.trim_start();
+    for filler in ["by ", "for "] {
+        if rest.len() >= filler.len()
+            && rest.as_bytes()[..filler.len()].eq_ignore_ascii_case(filler.as_bytes())
+        {
+            rest = rest[filler.len()..].trim_start();
+        }
+    }
+    rest
+}
+
+/// The word after the white space at `at`, if there is white space and a word.
+fn next_word(s: &str, at: usize) -> Option<(String, usize)> {
+    let after = &s[at..];
     let ws = after.len() - after.trim_start().len();
     if ws == 0 {
         return None;
     }
-    let (w2, e2) = letters(phrase, e1 + ws)?;
-    let w1 = w1.to_ascii_lowercase();
-    let w2 = w2.to_ascii_lowercase();
-    let kind = match (w1.as_str(), w2.as_str()) {
-        ("turn", "left") => Ok(MotionKind::TurnLeft),
-        ("turn", "right") => Ok(MotionKind::TurnRight),
-        ("look", "up") => Ok(MotionKind::LookUp),
-        ("look", "down") => Ok(MotionKind::LookDown),
-        ("look", "left" | "right") => Err(w2),
-        ("move", "forward" | "forwards" | "ahead") => Ok(MotionKind::MoveForward),
-        ("move", "backward" | "backwards" | "back") => Ok(MotionKind::MoveBackward),
-        ("move" | "sidewalk" | "strafe" | "sidestep", "left")
-        | ("left", "sidewalk" | "sidestep") => Ok(MotionKind::SidewalkLeft),
-        ("move" | "sidewalk" | "strafe" | "sidestep", "right")
-        | ("right", "sidewalk" | "sidestep") => Ok(MotionKind::SidewalkRight),
-        ("rise", "up") => Ok(MotionKind::RiseUp),
-        ("lower", "down") => Ok(MotionKind::LowerDown),
-        _ => return None,
-    };
-    Some((kind, e2))
+    word(s, at + ws)
 }
 
-/// The run of ASCII letters starting at `at`, and where it ends.
-fn letters(s: &str, at: usize) -> Option<(&str, usize)> {
-    let n = s[at..].bytes().take_while(u8::is_ascii_alphabetic).count();
-    if n == 0 {
+/// The lowercase ASCII word starting at `at` (letters, and hyphens between
+/// letters, which it drops: `side-step` is `sidestep`), and where it ends.
+fn word(s: &str, at: usize) -> Option<(String, usize)> {
+    let bytes = s.as_bytes();
+    let mut end = at;
+    let mut out = String::new();
+    loop {
+        let n = bytes[end..]
+            .iter()
+            .take_while(|b| b.is_ascii_alphabetic())
+            .count();
+        if n == 0 {
+            break;
+        }
+        out.push_str(&s[end..end + n].to_ascii_lowercase());
+        end += n;
+        let hyphen_then_letter =
+            bytes.get(end) == Some(&b'-') && bytes.get(end + 1).is_some_and(u8::is_ascii_alphabetic);
+        if !hyphen_then_letter {
+            break;
+        }
+        end += 1;
+    }
+    if out.is_empty() {
         return None;
     }
-    let end = at + n;
     // A word must end at a non-letter (ASCII letters are checked above; a
     // non-ASCII letter glued on, as in "lefté", makes it another word).
     if s[end..].chars().next().is_some_and(char::is_alphabetic) {
         return None;
     }
-    Some((&s[at..end], end))
+    Some((out, end))
 }
 
 fn push_phrase(
@@ -340,12 +487,15 @@ fn push_phrase(
                 .map_err(|kind| error(text, span.clone(), kind))?;
             Action::Motion(motion)
         }
-        Some((Err(direction), _)) => {
+        Some((Err(HeadError::UnsupportedDirection(direction)), _)) => {
             return Err(error(
                 text,
                 span,
                 ParseErrorKind::UnsupportedDirection(direction),
             ));
+        }
+        Some((Err(HeadError::MissingDirection), _)) => {
+            return Err(error(text, span, ParseErrorKind::MissingDirection));
         }
         None => parse_nla(phrase, options).map_err(|kind| error(text, span.clone(), kind))?,
     };
@@ -389,14 +539,7 @@ fn parse_magnitude(
     rest: &str,
     options: &ParseOptions,
 ) -> Result<Motion, ParseErrorKind> {
-    let mut rest = rest.trim_start();
-    for filler in ["by ", "for "] {
-        if rest.len() >= filler.len()
-            && rest.as_bytes()[..filler.len()].eq_ignore_ascii_case(filler.as_bytes())
-        {
-            rest = rest[filler.len()..].trim_start();
-        }
-    }
+    let rest = skip_filler(rest);
     if rest.is_empty() {
         return Err(ParseErrorKind::MissingMagnitude);
     }
@@ -501,8 +644,12 @@ fn lex_number(s: &str) -> Result<(f64, &str), ParseErrorKind> {
 
 fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorKind> {
     // Garbled output must not reach a skill (a VLA would move the arms on it).
-    if phrase.contains('\u{fffd}') || !phrase.chars().any(char::is_alphabetic) {
+    let broken = |c: char| c == '\u{fffd}' || (c.is_control() && !c.is_whitespace());
+    if phrase.chars().any(broken) || !phrase.chars().any(char::is_alphabetic) {
         return Err(ParseErrorKind::NotText);
+    }
+    if has_mixed_script_word(phrase) {
+        return Err(ParseErrorKind::Unrecognized);
     }
     let text = straighten_quotes(phrase);
     Ok(match options.keywords.classify(phrase) {
@@ -520,7 +667,27 @@ fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorK
             text,
         }),
         Class::Manipulation => Action::Manipulation(Manipulation { text }),
+        Class::Unrecognized => return Err(ParseErrorKind::Unrecognized),
     })
+}
+
+/// Whether a word mixes Latin letters with letters of another script (`Тurn`
+/// with a Cyrillic `Т`): a confusable, not a word of either.
+fn has_mixed_script_word(phrase: &str) -> bool {
+    phrase
+        .split(|c: char| !c.is_alphanumeric())
+        .any(|word| {
+            let mut latin = false;
+            let mut other = false;
+            for c in word.chars().filter(|c| c.is_alphabetic()) {
+                match c.script() {
+                    Script::Latin => latin = true,
+                    Script::Common | Script::Inherited | Script::Unknown => {}
+                    _ => other = true,
+                }
+            }
+            latin && other
+        })
 }
 
 fn straighten_quotes(s: &str) -> String {
@@ -751,7 +918,11 @@ mod tests {
         assert_eq!(kind("\u{fffd}\u{fffd}\u{fffd}"), ParseErrorKind::NotText);
         assert_eq!(kind("Pick up the \u{fffd}"), ParseErrorKind::NotText);
         assert_eq!(kind("42 !!"), ParseErrorKind::NotText);
-        assert!(parse("拿起杯子").is_ok(), "letters of any script are text");
+        assert_eq!(
+            kind("拿起杯子"),
+            ParseErrorKind::Unrecognized,
+            "the keyword table is English"
+        );
         assert_eq!(kind("Ask \"\""), ParseErrorKind::EmptyUtterance);
     }
 
@@ -765,8 +936,10 @@ mod tests {
     #[test]
     fn regression_comma_before_and_then_sliced_past_the_segment() {
         // Found by proptest: a `, ` candidate overlapping ` and then ` panicked on slicing.
-        // (The multi-byte sign alone is no longer a command; a letter keeps it one.)
-        assert_eq!(p("\u{ffe0}x, and then "), "\u{ffe0}x");
+        // (The multi-byte sign is no command at all now: only the span matters.)
+        let e = parse("\u{ffe0}x, and then ").unwrap_err();
+        assert_eq!(e.kind, ParseErrorKind::Unrecognized);
+        assert_eq!(e.fragment, "\u{ffe0}x");
         assert_eq!(kind("\u{ffe0}, and then "), ParseErrorKind::NotText);
     }
 
@@ -777,7 +950,118 @@ mod tests {
             p("Pick up the cup, and ask aasA"),
             "Pick up the cup; ask aasA"
         );
-        assert_eq!(p("x *, and ask him"), "x *; ask him");
+        assert_eq!(p("Grab it #, and ask him"), "Grab it #; ask him");
+    }
+
+    #[test]
+    fn motion_synonyms_are_canonical_motions() {
+        assert_eq!(p("Rotate left 30 degrees"), "Turn left 30.0 degrees");
+        assert_eq!(p("spin right 90 deg"), "Turn right 90.0 degrees");
+        assert_eq!(p("Walk forward 2 meters"), "Move forward 2.00 meters");
+        assert_eq!(p("Go straight 1 m"), "Move forward 1.00 meters");
+        assert_eq!(p("go ahead 1 m"), "Move forward 1.00 meters");
+        assert_eq!(p("Step back 0.3 m"), "Move backward 0.30 meters");
+        assert_eq!(p("Step left 0.3 m"), "Left sidewalk 0.30 meters");
+        assert_eq!(p("Side-step right 0.2 m"), "Right sidewalk 0.20 meters");
+        assert_eq!(p("side step left 0.2 m"), "Left sidewalk 0.20 meters");
+        assert_eq!(p("Sidestep left 0.2 m"), "Left sidewalk 0.20 meters");
+        assert_eq!(p("Left strafe 0.2 m"), "Left sidewalk 0.20 meters");
+        assert_eq!(p("Look downward 10 degrees"), "Look down 10.0 degrees");
+        assert_eq!(p("Rise 0.1 m"), "Rise up 0.10 meters");
+        assert_eq!(p("Lower 8 cm"), "Lower down 0.08 meters");
+        assert_eq!(p("Crouch down 0.1 m"), "Lower down 0.10 meters");
+        assert_eq!(p("Stand up 0.1 m"), "Rise up 0.10 meters");
+    }
+
+    #[test]
+    fn a_motion_without_a_direction_is_an_error() {
+        for s in [
+            "Turn 30 degrees",
+            "Move 2 meters",
+            "Rotate by 30 degrees",
+            "Walk 2 m",
+            "Look 10 degrees",
+            "Strafe 0.3 m",
+        ] {
+            let e = parse(s).unwrap_err();
+            assert_eq!(e.kind, ParseErrorKind::MissingDirection, "{s}");
+            assert_eq!(e.fragment, s);
+        }
+    }
+
+    #[test]
+    fn text_of_no_kind_is_unrecognized_with_its_span() {
+        let e = parse("Move forward 0.5 m; Error: CUDA out of memory").unwrap_err();
+        assert_eq!(e.kind, ParseErrorKind::Unrecognized);
+        assert_eq!(e.span, 20..45);
+        assert_eq!(e.fragment, "Error: CUDA out of memory");
+        for s in [
+            "null",
+            "I'm sorry, I cannot help with that.",
+            "<html><body><h1>502 Bad Gateway</h1></body></html>",
+            "{\"action\": \"Turn left 30 degrees\"}",
+            "Traceback (most recent call last):",
+            "Move to the door",
+            "Turn around",
+            "Go to the kitchen",
+            "Look at the man",
+            "Je vais tourner à gauche",
+        ] {
+            assert_eq!(kind(s), ParseErrorKind::Unrecognized, "{s}");
+        }
+    }
+
+    #[test]
+    fn markdown_quotes_and_invisibles_are_taken_off() {
+        assert_eq!(p("**Turn left 30 degrees**"), "Turn left 30.0 degrees");
+        assert_eq!(p("`Move forward 1 m`"), "Move forward 1.00 meters");
+        assert_eq!(
+            p("**Action:** Turn left 30 degrees; *Pick up the cup*"),
+            "Turn left 30.0 degrees; Pick up the cup"
+        );
+        assert_eq!(p("\"Turn left 30 degrees\""), "Turn left 30.0 degrees");
+        assert_eq!(
+            p("Turn left 30 degrees; \u{201c}Pick up the cup\u{201d}"),
+            "Turn left 30.0 degrees; Pick up the cup"
+        );
+        assert_eq!(p("\u{feff}Turn left 30 degrees"), "Turn left 30.0 degrees");
+        assert_eq!(p("Turn\u{200b} left 30 degrees"), "Turn left 30.0 degrees");
+        assert_eq!(p("\u{ff34}urn left 30\u{ba}"), "Turn left 30.0 degrees");
+        assert_eq!(p("```\nTurn left 30 degrees\n```"), "Turn left 30.0 degrees");
+    }
+
+    #[test]
+    fn spans_point_into_the_original_after_normalising() {
+        let text = "\u{feff}**Turn left 20 degrees**; Pick up the cup";
+        let parsed = parse_spanned(text, &ParseOptions::default()).unwrap();
+        assert_eq!(&text[parsed[0].span.clone()], "Turn left 20 degrees");
+        assert_eq!(&text[parsed[1].span.clone()], "Pick up the cup");
+        let e = parse("\u{feff}Turn left some degrees").unwrap_err();
+        assert_eq!(e.fragment, "Turn left some degrees");
+        assert_eq!(e.span, 3..25);
+    }
+
+    #[test]
+    fn confusable_letters_are_not_read_as_latin() {
+        assert_eq!(kind("\u{422}urn left 30 degrees"), ParseErrorKind::Unrecognized);
+        assert_eq!(kind("Turn l\u{435}ft 30 degrees"), ParseErrorKind::Unrecognized);
+        assert_eq!(kind("Pick up the \u{441}up"), ParseErrorKind::Unrecognized);
+        assert!(parse("Ask \"Привет, как дела?\"").is_ok(), "other scripts in speech");
+    }
+
+    #[test]
+    fn control_characters_are_not_text() {
+        assert_eq!(kind("Pick up the \u{1b}[31mcup"), ParseErrorKind::NotText);
+        let e = parse("Pick up the \u{1b}]0;pwned\u{7}").unwrap_err();
+        assert!(!e.to_string().contains('\u{1b}'), "{e}");
+    }
+
+    #[test]
+    fn long_output_is_refused_before_parsing() {
+        let text = "Move forward 5 meters; ".repeat(20_000);
+        let e = parse(&text).unwrap_err();
+        assert!(matches!(e.kind, ParseErrorKind::TooLong { limit: 65536, .. }), "{e}");
+        assert!(e.to_string().len() < 400, "{e}");
     }
 
     #[test]

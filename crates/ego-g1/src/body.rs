@@ -315,6 +315,18 @@ impl G1Body {
 #[path = "body_tests.rs"]
 mod tests;
 
+/// Disarms an armed body however its owner ends (an error returned after
+/// `enable`, a panic, the end of an episode): StopMove, then no more motion.
+impl Drop for G1Body {
+    fn drop(&mut self) {
+        if self.is_armed()
+            && let Err(e) = self.disarm()
+        {
+            tracing::warn!(%e, "disarming the G1 body on drop: StopMove not sent");
+        }
+    }
+}
+
 impl Body for G1Body {
     fn command(&mut self, segment: &Segment) -> ego_runtime::Result<CommandOutcome> {
         Ok(self.run(segment)?)

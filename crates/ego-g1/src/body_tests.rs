@@ -137,3 +137,20 @@ fn the_stop_handle_sends_stop_move_itself_and_preempts() {
         serde_json::json!([0.0, 0.0, 0.0])
     );
 }
+
+#[test]
+fn dropping_an_armed_body_disarms_it_with_stop_move() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    let before = rec.sent().len();
+    drop(b);
+    let sent = rec.sent();
+    assert_eq!(sent.len(), before + 1, "one StopMove on drop");
+    let last = &sent[sent.len() - 1];
+    assert_eq!(last.api_id, API_SET_VELOCITY);
+    assert_eq!(last.parameter["velocity"], serde_json::json!([0.0, 0.0, 0.0]));
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    drop(body(&rec, &clock));
+    assert!(rec.sent().is_empty(), "a disarmed body sends nothing on drop");
+}

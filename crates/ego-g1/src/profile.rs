@@ -1,6 +1,6 @@
 //! The G1 motion profile: the paper's forward factor and conservative speeds.
 
-use ego_runtime::{ExecutorConfig, PlannerConfig, SafetyLimits, Speeds};
+use ego_runtime::{DecisionBudget, ExecutorConfig, PlannerConfig, SafetyLimits, Speeds};
 
 /// Executor settings for the G1: forward distances × 1.2 (the paper's
 /// deployment), walking at most 0.3 m/s and turning at most 0.3 rad/s
@@ -31,6 +31,7 @@ pub fn g1_executor_config(max_speed: f64, max_yaw_rate: f64) -> ExecutorConfig {
             max_command_s: 0.1,
             watchdog_s: 0.5,
         },
+        budget: DecisionBudget::default(),
         final_nla_stops: true,
     }
 }

@@ -10,7 +10,8 @@ use ego_context::{EpisodeMemory, ImageOptions, Sample};
 use ego_policy::{Decision, Policy};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::budget::Truncation;
+use crate::error::{Error, Result, check_range};
 use crate::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 use crate::segment::Segment;
 use crate::stop::StopCause;
@@ -69,8 +70,13 @@ pub struct StepRecord {
     pub frame_t: f64,
     /// The model's raw text (empty when it failed).
     pub raw: String,
-    /// The parsed actions, canonical text.
+    /// The actions executed, canonical text: the parsed answer within the
+    /// decision budget.
     pub actions: Vec<String>,
+    /// Set when the answer was cut to the decision budget: which limit, how
+    /// many actions ran and were dropped, which motion was shortened.
+    #[serde(default)]
+    pub truncated: Option<Truncation>,
     /// Why the text could not be used, if it could not.
     pub error: Option<String>,
     /// The planned segments.
@@ -204,16 +210,14 @@ fn ms(d: Duration) -> f64 {
 impl Agent {
     /// An agent deciding with `policy`.
     pub fn new(config: AgentConfig, policy: Box<dyn Policy + Send>) -> Result<Agent> {
-        if !config.decide_timeout_s.is_finite() || config.decide_timeout_s <= 0.0 {
-            return Err(Error::InvalidLimit {
-                field: "decide_timeout_s",
-                value: config.decide_timeout_s,
-            });
-        }
-        if !config.max_frame_age_s.is_finite() || config.max_frame_age_s <= 0.0 {
-            return Err(Error::InvalidLimit {
-                field: "max_frame_age_s",
-                value: config.max_frame_age_s,
+        check_range("decide_timeout_s", config.decide_timeout_s, 0.001, 86_400.0)?;
+        check_range("max_frame_age_s", config.max_frame_age_s, 0.001, 3_600.0)?;
+        if !(1..=100_000).contains(&config.max_steps) {
+            return Err(Error::OutOfRange {
+                field: "max_steps",
+                value: f64::from(config.max_steps),
+                min: 1.0,
+                max: 100_000.0,
             });
         }
         Ok(Agent {
@@ -309,6 +313,7 @@ impl Agent {
             frame_t: 0.0,
             raw: String::new(),
             actions: Vec::new(),
+            truncated: None,
             error: None,
             segments: Vec::new(),
             commands: 0,
@@ -360,10 +365,6 @@ impl Agent {
                 return Err((Box::new(rec), StopCause::Unusable(e.to_string())));
             }
         };
-        rec.actions = actions.iter().map(ToString::to_string).collect();
-        memory
-            .record_actions(&actions)
-            .map_err(|e| fault(&rec, &e))?;
 
         rec.pose_before = io.body.odometry().map_err(|e| fault(&rec, &e))?;
         let t = Instant::now();
@@ -375,6 +376,11 @@ impl Agent {
         let report: ExecutionReport = self
             .executor
             .execute(&actions, &mut drive)
+            .map_err(|e| fault(&rec, &e))?;
+        rec.actions = report.executed.iter().map(ToString::to_string).collect();
+        rec.truncated = report.truncation;
+        memory
+            .record_actions(&report.executed)
             .map_err(|e| fault(&rec, &e))?;
         rec.timings.plan_ms = report.plan_ms;
         rec.timings.execute_ms = ms(t.elapsed()) - report.plan_ms;

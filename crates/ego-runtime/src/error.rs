@@ -14,7 +14,7 @@ pub enum Error {
         reason: &'static str,
     },
     /// A safety limit that cannot be used.
-    #[error("invalid safety limit: {field} = {value} (must be finite and positive)")]
+    #[error("invalid safety limit: {field} = {value}")]
     InvalidLimit {
         /// The limit, e.g. `max_vx`.
         field: &'static str,
@@ -39,6 +39,18 @@ pub enum Error {
         /// The limit, seconds.
         limit_s: f64,
     },
+    /// A setting outside its range.
+    #[error("{field} = {value} is outside its range [{min}, {max}]")]
+    OutOfRange {
+        /// The setting, e.g. `max_meters_per_decision`.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The smallest value allowed.
+        min: f64,
+        /// The largest value allowed.
+        max: f64,
+    },
     /// A motion mode name that is not `merged` or `sequential`.
     #[error("unknown motion mode `{0}` (expected `merged` or `sequential`)")]
     UnknownMotionMode(String),
@@ -46,3 +58,17 @@ pub enum Error {
 
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// `Ok` when `value` is finite and within `[min, max]`.
+pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<()> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(Error::OutOfRange {
+            field,
+            value,
+            min,
+            max,
+        })
+    }
+}

@@ -7,6 +7,7 @@ use std::time::Duration;
 use ego_action::{Action, Route};
 use serde::{Deserialize, Serialize};
 
+use crate::budget::{Budgeted, DecisionBudget, Truncation};
 use crate::error::Result;
 use crate::planner::{PlanStep, Planner, PlannerConfig};
 use crate::safety::{Ramp, SafetyLimits};
@@ -23,6 +24,8 @@ pub struct ExecutorConfig {
     pub planner: PlannerConfig,
     /// The safety limits.
     pub safety: SafetyLimits,
+    /// How much one decision may do.
+    pub budget: DecisionBudget,
     /// A natural language action at the end of a decision ends the episode (the
     /// paper's implicit stop).
     pub final_nla_stops: bool,
@@ -33,6 +36,7 @@ impl Default for ExecutorConfig {
         ExecutorConfig {
             planner: PlannerConfig::default(),
             safety: SafetyLimits::default(),
+            budget: DecisionBudget::default(),
             final_nla_stops: true,
         }
     }
@@ -50,8 +54,12 @@ pub struct SkillRecord {
 }
 
 /// What executing one decision did.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ExecutionReport {
+    /// The actions executed: the decision within its budget.
+    pub executed: Vec<Action>,
+    /// Set when the decision was cut to its budget.
+    pub truncation: Option<Truncation>,
     /// The planned segments, before the safety layer.
     pub planned: Vec<Segment>,
     /// Commands sent to the body.
@@ -92,6 +100,7 @@ impl Executor {
     /// An executor with validated settings.
     pub fn new(config: ExecutorConfig) -> Result<Executor> {
         config.safety.validate()?;
+        config.budget.validate()?;
         Ok(Executor {
             planner: Planner::new(config.planner)?,
             config,
@@ -104,22 +113,47 @@ impl Executor {
         &self.config
     }
 
+    /// `actions` cut to the decision budget. A motion's time is that of its
+    /// own segment after the safety clamp (merging a turn into a move only
+    /// shortens the total).
+    pub fn budget(&self, actions: &[Action]) -> Budgeted {
+        self.config.budget.apply(actions, |m| {
+            self.planner
+                .segment(m)
+                .map_or(0.0, |seg| self.config.safety.clamp(&seg).duration)
+        })
+    }
+
     /// A watchdog for `stop`, with this executor's period.
     pub fn watchdog(&self, stop: StopHandle) -> Watchdog {
         Watchdog::start(Duration::from_secs_f64(self.config.safety.watchdog_s), stop)
     }
 
-    /// Executes one decision's actions. The body is always stopped at the end,
-    /// whatever happened; driver errors are returned after that stop.
+    /// Executes one decision's actions, cut to the decision budget (the
+    /// report says what ran and what was cut). The body is always stopped at
+    /// the end, whatever happened; driver errors are returned after that stop.
     pub fn execute(
         &mut self,
         actions: &[Action],
         drive: &mut Drive<'_>,
     ) -> Result<ExecutionReport> {
         let stop = drive.body.stop_handle();
-        let mut report = ExecutionReport::default();
+        let Budgeted {
+            actions,
+            truncation,
+        } = self.budget(actions);
+        if let Some(t) = &truncation {
+            tracing::warn!(%t, "decision cut to its budget");
+        }
+        // A cut decision's last action is not the answer's last: no implicit stop.
+        let final_nla_stops = truncation.is_none();
+        let mut report = ExecutionReport {
+            truncation,
+            ..ExecutionReport::default()
+        };
         drive.watchdog.arm();
-        let result = self.run_steps(actions, drive, &stop, &mut report);
+        let result = self.run_steps(&actions, final_nla_stops, drive, &stop, &mut report);
+        report.executed = actions;
         drive.watchdog.disarm();
         self.ramp.reset();
         let cause = stop
@@ -140,6 +174,7 @@ impl Executor {
     fn run_steps(
         &mut self,
         actions: &[Action],
+        final_nla_stops: bool,
         drive: &mut Drive<'_>,
         stop: &StopHandle,
         report: &mut ExecutionReport,
@@ -157,9 +192,10 @@ impl Executor {
                 }
             })
             .collect();
-        let last_is_nla = actions
-            .last()
-            .is_some_and(|a| a.is_nla() && *a != Action::Stop);
+        let last_is_nla = final_nla_stops
+            && actions
+                .last()
+                .is_some_and(|a| a.is_nla() && *a != Action::Stop);
         for (i, step) in steps.iter().enumerate() {
             match step {
                 PlanStep::Move(seg) => {

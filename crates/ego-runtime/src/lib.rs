@@ -13,6 +13,7 @@
 //! ```
 
 mod agent;
+mod budget;
 mod error;
 mod executor;
 mod planner;
@@ -25,6 +26,7 @@ mod traits;
 mod watchdog;
 
 pub use self::agent::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord, StepTimings};
+pub use self::budget::{BudgetLimit, Budgeted, DecisionBudget, Truncation};
 pub use self::error::{Error, Result};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_range};
 use crate::segment::Segment;
 
 /// Limits every command obeys before it reaches a body.
@@ -49,23 +49,23 @@ impl Default for SafetyLimits {
 }
 
 impl SafetyLimits {
-    /// Checks that every limit is finite and positive, and that commands are
-    /// shorter than the watchdog period.
+    /// Checks that every limit is finite and in its range (speeds 0.01..=10
+    /// m/s or rad/s, accelerations 0.01..=100, commands 0.005..=1 s, the
+    /// watchdog 0.01..=10 s), and that commands are shorter than the watchdog
+    /// period.
     pub fn validate(&self) -> Result<()> {
-        for (field, value) in [
-            ("max_vx", self.max_vx),
-            ("max_vy", self.max_vy),
-            ("max_wz", self.max_wz),
-            ("max_vz", self.max_vz),
-            ("max_pitch_rate", self.max_pitch_rate),
-            ("max_accel", self.max_accel),
-            ("max_yaw_accel", self.max_yaw_accel),
-            ("max_command_s", self.max_command_s),
-            ("watchdog_s", self.watchdog_s),
+        for (field, value, min, max) in [
+            ("max_vx", self.max_vx, 0.01, 10.0),
+            ("max_vy", self.max_vy, 0.01, 10.0),
+            ("max_wz", self.max_wz, 0.01, 10.0),
+            ("max_vz", self.max_vz, 0.01, 10.0),
+            ("max_pitch_rate", self.max_pitch_rate, 0.01, 10.0),
+            ("max_accel", self.max_accel, 0.01, 100.0),
+            ("max_yaw_accel", self.max_yaw_accel, 0.01, 100.0),
+            ("max_command_s", self.max_command_s, 0.005, 1.0),
+            ("watchdog_s", self.watchdog_s, 0.01, 10.0),
         ] {
-            if !value.is_finite() || value <= 0.0 {
-                return Err(Error::InvalidLimit { field, value });
-            }
+            check_range(field, value, min, max)?;
         }
         if self.max_command_s >= self.watchdog_s {
             return Err(Error::InvalidLimit {

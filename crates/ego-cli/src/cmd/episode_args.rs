@@ -8,8 +8,10 @@ use anyhow::Context;
 use ego_eval::{PolicySpec, SharedPolicy};
 use ego_policy::HttpConfig;
 use ego_qwen3vl::{GenerateOptions, NativePolicy};
-use ego_runtime::{AgentConfig, MotionMode};
+use ego_runtime::{AgentConfig, DecisionBudget, MotionMode};
 use ego_sim::NoiseMode;
+
+use super::bounds::in_range;
 
 /// Which policy decides.
 #[derive(clap::Args, Debug)]
@@ -29,11 +31,11 @@ pub struct PolicyArgs {
     /// Environment variable holding the API key for `--policy http`.
     #[arg(long, value_name = "VAR")]
     pub api_key_env: Option<String>,
-    /// Sampling temperature for `--policy http`.
-    #[arg(long, default_value_t = 0.2)]
+    /// Sampling temperature for `--policy http` and `native`.
+    #[arg(long, default_value_t = 0.2, value_parser = in_range(0.0, 2.0))]
     pub temperature: f64,
     /// Time budget of one decision, seconds (the body stops when it passes).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = in_range(0.05, 86_400.0))]
     pub decide_timeout: f64,
     /// Hugging Face Qwen3-VL checkpoint folder for `--policy native`.
     #[arg(long, value_name = "DIR")]
@@ -42,8 +44,8 @@ pub struct PolicyArgs {
     #[arg(long, value_name = "DIR")]
     pub lora: Option<PathBuf>,
     /// Most tokens one native decision may generate.
-    #[arg(long, default_value_t = 64)]
-    pub max_new_tokens: usize,
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub max_new_tokens: u32,
     /// Run the native model on the CPU even when CUDA is available.
     #[arg(long)]
     pub cpu: bool,
@@ -63,6 +65,7 @@ impl PolicyArgs {
             let mut c = HttpConfig::new(endpoint, model);
             c.api_key_env.clone_from(&self.api_key_env);
             c.temperature = self.temperature;
+            // In range: clap checked 0.05..=86400 s.
             c.timeout = Duration::from_secs_f64(self.decide_timeout.max(0.1));
             return Ok(PolicySpec::Http(c));
         }
@@ -74,7 +77,7 @@ impl PolicyArgs {
             let engine = super::generate::load(dir, self.lora.as_deref(), self.cpu)?;
             let options = GenerateOptions {
                 temperature: self.temperature,
-                max_new_tokens: self.max_new_tokens,
+                max_new_tokens: self.max_new_tokens as usize,
                 ..GenerateOptions::default()
             };
             let policy = NativePolicy::new(engine, options);
@@ -93,17 +96,49 @@ impl PolicyArgs {
 #[derive(clap::Args, Debug)]
 pub struct AgentArgs {
     /// Decisions before an episode is cut off.
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub max_steps: u32,
     /// merged (a turn then a move become one arc, as the paper's deployment) or sequential.
     #[arg(long, default_value = "merged")]
     pub motion: String,
     /// Factor on forward distances (the paper's G1 uses 1.2).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = in_range(0.1, 3.0))]
     pub forward_factor: f64,
     /// Actuation noise of the simulated body: off or paper (about 5 cm and 5 degrees).
     #[arg(long, default_value = "off")]
     pub noise: String,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
+}
+
+/// How much one decision may make the body do; the rest of an answer is
+/// dropped, the step records the cut, and the agent asks again.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct BudgetArgs {
+    /// Most actions executed from one answer of the model.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(1..=64))]
+    pub max_actions_per_decision: u8,
+    /// Most metres one answer may move the body (forward, backward, sideways, height).
+    #[arg(long, default_value_t = 5.0, value_parser = in_range(0.01, 50.0))]
+    pub max_meters_per_decision: f64,
+    /// Most degrees one answer may turn the body and head.
+    #[arg(long, default_value_t = 360.0, value_parser = in_range(0.1, 3600.0))]
+    pub max_degrees_per_decision: f64,
+    /// Most seconds of motion one answer may command.
+    #[arg(long, default_value_t = 20.0, value_parser = in_range(0.1, 600.0))]
+    pub max_seconds_per_decision: f64,
+}
+
+impl BudgetArgs {
+    /// The executor's decision budget.
+    pub fn budget(&self) -> DecisionBudget {
+        DecisionBudget {
+            max_actions: usize::from(self.max_actions_per_decision),
+            max_meters: self.max_meters_per_decision,
+            max_degrees: self.max_degrees_per_decision,
+            max_seconds: self.max_seconds_per_decision,
+        }
+    }
 }
 
 impl AgentArgs {
@@ -115,6 +150,7 @@ impl AgentArgs {
         };
         c.executor.planner.mode = self.motion.parse::<MotionMode>()?;
         c.executor.planner.forward_factor = self.forward_factor;
+        c.executor.budget = self.budget.budget();
         Ok(c)
     }
 

@@ -2,6 +2,7 @@
 
 pub mod act;
 pub mod bench;
+pub mod bounds;
 pub mod data;
 pub mod data_egotaskqa;
 pub mod data_export;

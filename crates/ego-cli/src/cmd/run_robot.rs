@@ -14,6 +14,7 @@ use ego_g1::{
 use ego_policy::{HttpPolicy, Policy, ScriptedPolicy};
 use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
 
+use super::bounds::in_range;
 use super::episode_args::{AgentArgs, PolicyArgs};
 
 /// Options of the robot path of `egoactor run`.
@@ -58,7 +59,7 @@ pub struct RobotArgs {
     #[arg(long, value_name = "FILE")]
     pub presets: Option<PathBuf>,
     /// How long to wait for each reply from the robot, seconds; a later reply stops the body.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = 0.25, value_parser = in_range(0.01, 5.0))]
     pub rpc_timeout: f64,
     /// The GR00T N1.5 inference server for manipulation (e.g. <tcp://192.168.123.222:5555>,
     /// `unitree_g1` data config). Its action chunks drive the arms (`rt/arm_sdk`) and the Dex3-1
@@ -66,28 +67,30 @@ pub struct RobotArgs {
     #[arg(long, value_name = "URL")]
     pub gr00t: Option<String>,
     /// Action chunks run per manipulation command (each up to 16 rows at --gr00t-hz).
-    #[arg(long, default_value_t = 8, requires = "gr00t")]
-    pub gr00t_chunks: usize,
+    #[arg(long, default_value_t = 8, requires = "gr00t",
+        value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub gr00t_chunks: u32,
     /// Rows of an action chunk per second (the rate the policy's data was recorded at).
-    #[arg(long, default_value_t = 30.0, requires = "gr00t")]
+    #[arg(long, default_value_t = 30.0, requires = "gr00t", value_parser = in_range(1.0, 200.0))]
     pub gr00t_hz: f64,
     /// Rows executed from each 16-row chunk before asking again (NVIDIA's examples run 12).
-    #[arg(long, default_value_t = 16, requires = "gr00t")]
-    pub gr00t_steps: usize,
+    #[arg(long, default_value_t = 16, requires = "gr00t",
+        value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub gr00t_steps: u32,
     /// How long to wait for each GR00T answer, seconds.
-    #[arg(long, default_value_t = 5.0, requires = "gr00t")]
+    #[arg(long, default_value_t = 5.0, requires = "gr00t", value_parser = in_range(0.1, 60.0))]
     pub gr00t_timeout: f64,
     /// Fastest an arm joint's command may move, rad/s.
-    #[arg(long, default_value_t = 1.5, requires = "gr00t")]
+    #[arg(long, default_value_t = 1.5, requires = "gr00t", value_parser = in_range(0.01, 3.0))]
     pub arm_max_speed: f64,
     /// Oldest usable arm/hand state from the robot, seconds.
-    #[arg(long, default_value_t = 0.25, requires = "gr00t")]
+    #[arg(long, default_value_t = 0.25, requires = "gr00t", value_parser = in_range(0.01, 2.0))]
     pub arm_state_age: f64,
     /// Largest walking speed on the robot, m/s.
-    #[arg(long, default_value_t = ego_g1::G1_MAX_SPEED)]
+    #[arg(long, default_value_t = ego_g1::G1_MAX_SPEED, value_parser = in_range(0.01, 1.0))]
     pub max_speed: f64,
     /// Largest turning rate on the robot, rad/s.
-    #[arg(long, default_value_t = ego_g1::G1_MAX_YAW_RATE)]
+    #[arg(long, default_value_t = ego_g1::G1_MAX_YAW_RATE, value_parser = in_range(0.01, 1.5))]
     pub max_yaw_rate: f64,
 }
 
@@ -108,22 +111,12 @@ impl RobotArgs {
     }
 
     fn check(&self) -> anyhow::Result<()> {
+        // Numeric options are range-checked by clap (see `bounds`).
         match self.robot.as_deref() {
-            Some("g1") => {}
+            Some("g1") => Ok(()),
             Some(other) => bail!("unknown --robot `{other}` (expected g1)"),
             None => bail!("--robot is required"),
         }
-        for (name, v, cap) in [
-            ("--max-speed", self.max_speed, 1.0),
-            ("--max-yaw-rate", self.max_yaw_rate, 1.5),
-            ("--rpc-timeout", self.rpc_timeout, 5.0),
-            ("--gr00t-timeout", self.gr00t_timeout, 60.0),
-        ] {
-            if !(v.is_finite() && v > 0.0 && v <= cap) {
-                bail!("{name} {v} must be in (0, {cap}]");
-            }
-        }
-        Ok(())
     }
 
     fn presets(&self) -> anyhow::Result<PresetTable> {
@@ -162,17 +155,19 @@ impl RobotArgs {
         }
     }
 
-    fn agent_config(&self, agent: &AgentArgs, decide_timeout_s: f64) -> AgentConfig {
+    /// The G1's executor (its speeds, limits and forward factor) with the
+    /// motion mode and decision budget of the command line.
+    fn agent_config(&self, agent: &AgentArgs, decide_timeout_s: f64) -> anyhow::Result<AgentConfig> {
         let mut executor = g1_executor_config(self.max_speed, self.max_yaw_rate);
-        executor.planner.mode = agent
-            .config(decide_timeout_s)
-            .map_or(executor.planner.mode, |c| c.executor.planner.mode);
-        AgentConfig {
+        let asked = agent.config(decide_timeout_s)?;
+        executor.planner.mode = asked.executor.planner.mode;
+        executor.budget = asked.executor.budget;
+        Ok(AgentConfig {
             max_steps: agent.max_steps,
             decide_timeout_s,
             executor,
             ..AgentConfig::default()
-        }
+        })
     }
 
     /// Runs the robot path.
@@ -209,7 +204,7 @@ impl RobotArgs {
             self.presets()?,
             1.0,
         );
-        let config = self.agent_config(agent, 30.0);
+        let config = self.agent_config(agent, 30.0)?;
         let mut ex = Executor::new(config.executor)?;
         let watchdog = ex.watchdog(body.stop_handle());
         let report = ex.execute(
@@ -224,6 +219,9 @@ impl RobotArgs {
             if !s.outcome.success {
                 eprintln!("(dry run) {}: {}", s.action, s.outcome.reason);
             }
+        }
+        if let Some(t) = &report.truncation {
+            eprintln!("(dry run) decision {t}");
         }
         Ok(())
     }
@@ -262,7 +260,7 @@ impl RobotArgs {
         } else {
             eprintln!("the body is disarmed (no --enable): motion commands will be refused");
         }
-        let config = self.agent_config(agent, policy.decide_timeout);
+        let config = self.agent_config(agent, policy.decide_timeout)?;
         let mut camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
         let mut skills = G1Skills::new(
             Arc::clone(&rpc),
@@ -313,7 +311,7 @@ impl RobotArgs {
     ) -> anyhow::Result<Box<dyn ego_g1::Manipulator>> {
         let arm_config = ArmConfig {
             action_hz: self.gr00t_hz,
-            steps_per_chunk: self.gr00t_steps,
+            steps_per_chunk: self.gr00t_steps as usize,
             arm_max_speed: self.arm_max_speed,
             max_state_age_s: self.arm_state_age,
             ..ArmConfig::default()
@@ -325,38 +323,39 @@ impl RobotArgs {
         client
             .ping()
             .with_context(|| format!("pinging the GR00T server at {url}"))?;
-        anyhow::ensure!(
-            (1..=100).contains(&self.gr00t_chunks),
-            "--gr00t-chunks {} must be in 1..=100",
-            self.gr00t_chunks
-        );
         Ok(Box::new(Gr00tManipulator::new(
             client,
             G1DataConfig::default(),
             camera,
             arms,
-            self.gr00t_chunks,
+            self.gr00t_chunks as usize,
         )))
     }
 }
 
 /// The live line of a step, and one line per skill call with its outcome.
+/// Model text is escaped: an answer cannot send control sequences to the
+/// operator's terminal.
 fn print_step(s: &ego_runtime::StepRecord) {
     println!(
-        "step {:>2}  {}{}",
+        "step {:>2}  {}{}{}",
         s.step,
-        s.actions.join("; "),
+        ego_action::escape_controls(&s.actions.join("; ")),
+        s.truncated
+            .as_ref()
+            .map(|t| format!("  truncated: {t}"))
+            .unwrap_or_default(),
         s.stop
             .as_ref()
-            .map(|c| format!("  stop: {c}"))
+            .map(|c| format!("  stop: {}", ego_action::escape_controls(&c.to_string())))
             .unwrap_or_default()
     );
     for e in &s.events {
         println!(
             "         {}: {} ({})",
-            e.action,
+            ego_action::escape_controls(&e.action),
             if e.outcome.success { "done" } else { "failed" },
-            e.outcome.reason
+            ego_action::escape_controls(&e.outcome.reason)
         );
     }
 }
