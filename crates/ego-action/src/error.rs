@@ -67,9 +67,7 @@ impl fmt::Display for ParseError {
         write!(
             f,
             "{} in `{shown}{ellipsis}` at bytes {}..{}",
-            self.kind,
-            self.span.start,
-            self.span.end
+            self.kind, self.span.start, self.span.end
         )
     }
 }
@@ -135,9 +133,9 @@ impl fmt::Display for ParseErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ParseErrorKind::Empty => f.write_str("no action"),
-            ParseErrorKind::NotText => f.write_str(
-                "not a command: no letters, broken text (U+FFFD) or control characters",
-            ),
+            ParseErrorKind::NotText => {
+                f.write_str("not a command: no letters, broken text (U+FFFD) or control characters")
+            }
             ParseErrorKind::MissingMagnitude => f.write_str("missing magnitude"),
             ParseErrorKind::UnreadableMagnitude => f.write_str("unreadable magnitude"),
             ParseErrorKind::NonFinite => f.write_str("non-finite magnitude"),
@@ -161,7 +159,10 @@ impl fmt::Display for ParseErrorKind {
             ),
             ParseErrorKind::MissingDirection => f.write_str("motion without a direction"),
             ParseErrorKind::TooLong { len, limit } => {
-                write!(f, "model output of {len} bytes beyond the limit of {limit} bytes")
+                write!(
+                    f,
+                    "model output of {len} bytes beyond the limit of {limit} bytes"
+                )
             }
         }
     }

@@ -95,7 +95,11 @@ static DEFAULT: LazyLock<KeywordTable> = LazyLock::new(|| {
     #[allow(clippy::expect_used)]
     toml::from_str::<KeywordFile>(DEFAULT_TABLE)
         .map_err(|e| e.to_string())
-        .and_then(|file| empty.extended(file, Path::new("default_keywords.toml")).map_err(|e| e.to_string()))
+        .and_then(|file| {
+            empty
+                .extended(file, Path::new("default_keywords.toml"))
+                .map_err(|e| e.to_string())
+        })
         .expect("the built-in keyword table is valid")
 });
 
@@ -315,9 +319,18 @@ mod tests {
         );
         assert_eq!(t.classify("Asking is fine"), Class::Unrecognized);
         assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
-        assert_eq!(t.classify("Pour from the bottle into the cup"), Class::Manipulation);
+        assert_eq!(
+            t.classify("Pour from the bottle into the cup"),
+            Class::Manipulation
+        );
         assert_eq!(t.classify("Shake head at the man"), Class::Preset("deny"));
-        for junk in ["null", "Error: CUDA out of memory", "I'm sorry", "<html>", "Picking"] {
+        for junk in [
+            "null",
+            "Error: CUDA out of memory",
+            "I'm sorry",
+            "<html>",
+            "Picking",
+        ] {
             assert_eq!(t.classify(junk), Class::Unrecognized, "{junk}");
         }
     }
@@ -325,8 +338,10 @@ mod tests {
     #[test]
     fn the_built_in_table_parses_and_holds_the_papers_verbs() {
         let t = KeywordTable::default();
-        for v in ["pick up", "grab", "grasp", "pull", "place", "open", "close", "wash", "pour",
-            "turn on", "turn off", "point to", "drop", "put", "clean"] {
+        for v in [
+            "pick up", "grab", "grasp", "pull", "place", "open", "close", "wash", "pour",
+            "turn on", "turn off", "point to", "drop", "put", "clean",
+        ] {
             assert!(t.manipulation_verbs().iter().any(|m| m == v), "{v}");
         }
         for bad in ["move", "go", "walk", "turn", "stop", "rotate"] {
@@ -343,8 +358,8 @@ mod tests {
         .unwrap();
         assert_eq!(t.classify("halt"), Class::Stop);
         assert_eq!(t.classify("High five the kid"), Class::Preset("high_five"));
-        let t = KeywordTable::from_toml_str("manipulation = [\"Stir\"]", Path::new("k.toml"))
-            .unwrap();
+        let t =
+            KeywordTable::from_toml_str("manipulation = [\"Stir\"]", Path::new("k.toml")).unwrap();
         assert_eq!(t.classify("stir the soup"), Class::Manipulation);
         assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
         assert_eq!(t.classify("Wave to the man"), Class::Preset("wave"));

@@ -21,6 +21,7 @@
 //! the parser refuses it.
 
 use std::borrow::Cow;
+use std::fmt::Write;
 use std::ops::Range;
 
 use unicode_normalization::UnicodeNormalization;
@@ -244,7 +245,8 @@ pub fn escape_controls(text: &str) -> Cow<'_, str> {
     let mut out = String::with_capacity(text.len() + 8);
     for c in text.chars() {
         if needs(c) {
-            out.push_str(&format!("\\u{{{:x}}}", u32::from(c)));
+            // Writing to a String cannot fail.
+            let _ = write!(out, "\\u{{{:x}}}", u32::from(c));
         } else {
             out.push(c);
         }
@@ -305,7 +307,10 @@ mod tests {
 
     #[test]
     fn cyrillic_is_not_latin() {
-        assert_eq!(n("\u{422}urn left 30 degrees"), "\u{422}urn left 30 degrees");
+        assert_eq!(
+            n("\u{422}urn left 30 degrees"),
+            "\u{422}urn left 30 degrees"
+        );
     }
 
     #[test]

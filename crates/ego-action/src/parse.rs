@@ -51,8 +51,8 @@ pub struct ParseOptions {
     pub max_meters: f64,
     /// The NLA keyword table.
     pub keywords: KeywordTable,
-    /// Longest model output read, bytes (default 64 KiB; an answer of a few
-    /// hundred tokens is a few KiB). Longer text is [`ParseErrorKind::TooLong`].
+    /// Longest model output read, bytes (default 65536; an answer of a few
+    /// hundred tokens is a few kilobytes). Longer text is [`ParseErrorKind::TooLong`].
     pub max_input_bytes: usize,
 }
 
@@ -346,6 +346,8 @@ enum HeadError {
 /// The head of an SLA-shaped phrase: its kind (or why it has none) and the
 /// byte offset where the magnitude starts.
 fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
+    use MotionKind as K;
+
     let (w1, e1) = word(phrase, 0)?;
     let (verb, after_verb) = match (w1.as_str(), next_word(phrase, e1)) {
         ("side", Some((w, e))) if w == "step" => ("sidestep".to_string(), e),
@@ -356,7 +358,6 @@ fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
     // Where the direction word ends (used only where one matched).
     let next_end = next.as_ref().map_or(after_verb, |(_, e)| *e);
     let number_at = |at: usize| starts_with_number(&phrase[at..]).then_some(at);
-    use MotionKind as K;
     let (kind, end) = match verb.as_str() {
         "turn" | "rotate" | "spin" => match direction {
             Some("left") => (Ok(K::TurnLeft), next_end),
@@ -366,9 +367,10 @@ fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
         "look" => match direction {
             Some("up" | "upward" | "upwards") => (Ok(K::LookUp), next_end),
             Some("down" | "downward" | "downwards") => (Ok(K::LookDown), next_end),
-            Some(d @ ("left" | "right")) => {
-                (Err(HeadError::UnsupportedDirection(d.to_string())), next_end)
-            }
+            Some(d @ ("left" | "right")) => (
+                Err(HeadError::UnsupportedDirection(d.to_string())),
+                next_end,
+            ),
             _ => (Err(HeadError::MissingDirection), number_at(after_verb)?),
         },
         "move" | "walk" | "go" | "step" => match direction {
@@ -385,7 +387,11 @@ fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
         },
         "left" | "right" => match direction {
             Some("sidewalk" | "sidestep" | "strafe") => {
-                let kind = if verb == "left" { K::SidewalkLeft } else { K::SidewalkRight };
+                let kind = if verb == "left" {
+                    K::SidewalkLeft
+                } else {
+                    K::SidewalkRight
+                };
                 (Ok(kind), next_end)
             }
             _ => return None,
@@ -410,9 +416,7 @@ fn sla_head(phrase: &str) -> Option<(Result<MotionKind, HeadError>, usize)> {
 /// Whether `s` (after white space and a `by`/`for`) starts with a number.
 fn starts_with_number(s: &str) -> bool {
     let s = skip_filler(s);
-    let s = s
-        .strip_prefix(['-', '+', '\u{2212}'])
-        .unwrap_or(s);
+    let s = s.strip_prefix(['-', '+', '\u{2212}']).unwrap_or(s);
     s.starts_with(|c: char| c.is_ascii_digit())
         || (s.starts_with('.') && s[1..].starts_with(|c: char| c.is_ascii_digit()))
 }
@@ -456,8 +460,8 @@ fn word(s: &str, at: usize) -> Option<(String, usize)> {
         }
         out.push_str(&s[end..end + n].to_ascii_lowercase());
         end += n;
-        let hyphen_then_letter =
-            bytes.get(end) == Some(&b'-') && bytes.get(end + 1).is_some_and(u8::is_ascii_alphabetic);
+        let hyphen_then_letter = bytes.get(end) == Some(&b'-')
+            && bytes.get(end + 1).is_some_and(u8::is_ascii_alphabetic);
         if !hyphen_then_letter {
             break;
         }
@@ -674,20 +678,18 @@ fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorK
 /// Whether a word mixes Latin letters with letters of another script (`Тurn`
 /// with a Cyrillic `Т`): a confusable, not a word of either.
 fn has_mixed_script_word(phrase: &str) -> bool {
-    phrase
-        .split(|c: char| !c.is_alphanumeric())
-        .any(|word| {
-            let mut latin = false;
-            let mut other = false;
-            for c in word.chars().filter(|c| c.is_alphabetic()) {
-                match c.script() {
-                    Script::Latin => latin = true,
-                    Script::Common | Script::Inherited | Script::Unknown => {}
-                    _ => other = true,
-                }
+    phrase.split(|c: char| !c.is_alphanumeric()).any(|word| {
+        let mut latin = false;
+        let mut other = false;
+        for c in word.chars().filter(|c| c.is_alphabetic()) {
+            match c.script() {
+                Script::Latin => latin = true,
+                Script::Common | Script::Inherited | Script::Unknown => {}
+                _ => other = true,
             }
-            latin && other
-        })
+        }
+        latin && other
+    })
 }
 
 fn straighten_quotes(s: &str) -> String {
@@ -1027,7 +1029,10 @@ mod tests {
         assert_eq!(p("\u{feff}Turn left 30 degrees"), "Turn left 30.0 degrees");
         assert_eq!(p("Turn\u{200b} left 30 degrees"), "Turn left 30.0 degrees");
         assert_eq!(p("\u{ff34}urn left 30\u{ba}"), "Turn left 30.0 degrees");
-        assert_eq!(p("```\nTurn left 30 degrees\n```"), "Turn left 30.0 degrees");
+        assert_eq!(
+            p("```\nTurn left 30 degrees\n```"),
+            "Turn left 30.0 degrees"
+        );
     }
 
     #[test]
@@ -1043,10 +1048,19 @@ mod tests {
 
     #[test]
     fn confusable_letters_are_not_read_as_latin() {
-        assert_eq!(kind("\u{422}urn left 30 degrees"), ParseErrorKind::Unrecognized);
-        assert_eq!(kind("Turn l\u{435}ft 30 degrees"), ParseErrorKind::Unrecognized);
+        assert_eq!(
+            kind("\u{422}urn left 30 degrees"),
+            ParseErrorKind::Unrecognized
+        );
+        assert_eq!(
+            kind("Turn l\u{435}ft 30 degrees"),
+            ParseErrorKind::Unrecognized
+        );
         assert_eq!(kind("Pick up the \u{441}up"), ParseErrorKind::Unrecognized);
-        assert!(parse("Ask \"Привет, как дела?\"").is_ok(), "other scripts in speech");
+        assert!(
+            parse("Ask \"Привет, как дела?\"").is_ok(),
+            "other scripts in speech"
+        );
     }
 
     #[test]
@@ -1060,7 +1074,10 @@ mod tests {
     fn long_output_is_refused_before_parsing() {
         let text = "Move forward 5 meters; ".repeat(20_000);
         let e = parse(&text).unwrap_err();
-        assert!(matches!(e.kind, ParseErrorKind::TooLong { limit: 65536, .. }), "{e}");
+        assert!(
+            matches!(e.kind, ParseErrorKind::TooLong { limit: 65536, .. }),
+            "{e}"
+        );
         assert!(e.to_string().len() < 400, "{e}");
     }
 

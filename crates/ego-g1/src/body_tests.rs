@@ -149,8 +149,14 @@ fn dropping_an_armed_body_disarms_it_with_stop_move() {
     assert_eq!(sent.len(), before + 1, "one StopMove on drop");
     let last = &sent[sent.len() - 1];
     assert_eq!(last.api_id, API_SET_VELOCITY);
-    assert_eq!(last.parameter["velocity"], serde_json::json!([0.0, 0.0, 0.0]));
+    assert_eq!(
+        last.parameter["velocity"],
+        serde_json::json!([0.0, 0.0, 0.0])
+    );
     let (rec, clock) = (Recorder::new(), ManualClock::new());
     drop(body(&rec, &clock));
-    assert!(rec.sent().is_empty(), "a disarmed body sends nothing on drop");
+    assert!(
+        rec.sent().is_empty(),
+        "a disarmed body sends nothing on drop"
+    );
 }

@@ -86,7 +86,12 @@ pub struct Truncation {
 
 impl std::fmt::Display for Truncation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "cut by {} after {} actions", self.limit.flag(), self.kept)?;
+        write!(
+            f,
+            "cut by {} after {} actions",
+            self.limit.flag(),
+            self.kept
+        )?;
         if self.dropped > 0 {
             write!(f, ", {} dropped", self.dropped)?;
         }
@@ -252,7 +257,10 @@ mod tests {
                 ..DecisionBudget::default()
             },
         );
-        assert_eq!(texts(&b), "Move forward 3.00 meters; Move forward 2.00 meters");
+        assert_eq!(
+            texts(&b),
+            "Move forward 3.00 meters; Move forward 2.00 meters"
+        );
         let t = b.truncation.unwrap();
         assert_eq!(t.limit, BudgetLimit::Meters);
         assert_eq!((t.kept, t.dropped), (2, 1));
@@ -261,23 +269,38 @@ mod tests {
 
     #[test]
     fn rotation_and_time_are_capped() {
-        let b = apply("Turn left 300 degrees; Turn right 100 degrees", DecisionBudget {
-            max_seconds: 100.0,
-            ..DecisionBudget::default()
-        });
-        assert_eq!(texts(&b), "Turn left 300.0 degrees; Turn right 60.0 degrees");
+        let b = apply(
+            "Turn left 300 degrees; Turn right 100 degrees",
+            DecisionBudget {
+                max_seconds: 100.0,
+                ..DecisionBudget::default()
+            },
+        );
+        assert_eq!(
+            texts(&b),
+            "Turn left 300.0 degrees; Turn right 60.0 degrees"
+        );
         assert_eq!(b.truncation.unwrap().limit, BudgetLimit::Degrees);
-        let b = apply("Move forward 4 m; Turn left 100 degrees", DecisionBudget {
-            max_seconds: 6.0,
-            ..DecisionBudget::default()
-        });
-        assert_eq!(texts(&b), "Move forward 4.00 meters; Turn left 20.0 degrees");
+        let b = apply(
+            "Move forward 4 m; Turn left 100 degrees",
+            DecisionBudget {
+                max_seconds: 6.0,
+                ..DecisionBudget::default()
+            },
+        );
+        assert_eq!(
+            texts(&b),
+            "Move forward 4.00 meters; Turn left 20.0 degrees"
+        );
         assert_eq!(b.truncation.unwrap().limit, BudgetLimit::Seconds);
     }
 
     #[test]
     fn nothing_left_drops_the_motion() {
-        let b = apply("Move forward 5 m; Move forward 1 m", DecisionBudget::default());
+        let b = apply(
+            "Move forward 5 m; Move forward 1 m",
+            DecisionBudget::default(),
+        );
         assert_eq!(texts(&b), "Move forward 5.00 meters");
         let t = b.truncation.unwrap();
         assert_eq!((t.kept, t.dropped, t.shortened), (1, 1, None));
@@ -286,9 +309,18 @@ mod tests {
     #[test]
     fn limits_are_range_checked() {
         for bad in [
-            DecisionBudget { max_actions: 0, ..DecisionBudget::default() },
-            DecisionBudget { max_meters: f64::NAN, ..DecisionBudget::default() },
-            DecisionBudget { max_seconds: 1e9, ..DecisionBudget::default() },
+            DecisionBudget {
+                max_actions: 0,
+                ..DecisionBudget::default()
+            },
+            DecisionBudget {
+                max_meters: f64::NAN,
+                ..DecisionBudget::default()
+            },
+            DecisionBudget {
+                max_seconds: 1e9,
+                ..DecisionBudget::default()
+            },
         ] {
             assert!(bad.validate().is_err(), "{bad:?}");
         }

@@ -143,7 +143,7 @@ impl Executor {
             truncation,
         } = self.budget(actions);
         if let Some(t) = &truncation {
-            tracing::warn!(%t, "decision cut to its budget");
+            tracing::debug!(%t, "decision cut to its budget");
         }
         // A cut decision's last action is not the answer's last: no implicit stop.
         let final_nla_stops = truncation.is_none();

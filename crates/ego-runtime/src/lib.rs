@@ -17,6 +17,8 @@ mod budget;
 mod error;
 mod executor;
 mod planner;
+#[cfg(test)]
+mod proptests;
 mod safety;
 mod segment;
 mod stop;

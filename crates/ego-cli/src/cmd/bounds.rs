@@ -61,10 +61,13 @@ mod tests {
         assert!((Cli::try_parse_from(["x"]).unwrap().speed - 0.3).abs() < 1e-12);
         assert!((Cli::try_parse_from(["x", "--speed", "1"]).unwrap().speed - 1.0).abs() < 1e-12);
         for bad in ["1e-300", "0", "-1", "inf", "NaN", "1e20", "fast"] {
-            let e = Cli::try_parse_from(["x", "--speed", bad]).unwrap_err();
+            let e = Cli::try_parse_from(["x", &format!("--speed={bad}")]).unwrap_err();
             assert_eq!(e.exit_code(), 2, "{bad}");
             let text = e.to_string();
-            assert!(text.contains("--speed") && text.contains("[0.01, 1]"), "{text}");
+            assert!(
+                text.contains("--speed") && text.contains("[0.01, 1]"),
+                "{text}"
+            );
         }
     }
 }

@@ -114,6 +114,7 @@ pub struct AgentArgs {
 /// How much one decision may make the body do; the rest of an answer is
 /// dropped, the step records the cut, and the agent asks again.
 #[derive(clap::Args, Debug, Clone, Copy)]
+#[allow(clippy::struct_field_names)] // the fields are the flags: --max-...-per-decision
 pub struct BudgetArgs {
     /// Most actions executed from one answer of the model.
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(1..=64))]

@@ -108,7 +108,8 @@ impl Args {
             serde_json::to_writer(&mut out, &g)?;
             writeln!(out)?;
         } else {
-            writeln!(out, "{}", g.text)?;
+            // Model text on a terminal: control sequences are escaped.
+            writeln!(out, "{}", ego_action::escape_controls(&g.text))?;
         }
         Ok(())
     }

@@ -12,7 +12,7 @@ use crate::ExitError;
 /// Reads model output on stdin and prints the canonical text, one action per
 /// line (or one JSON object per line with `--json`). Exit 2 on a parse error
 /// (text that is no action is `unrecognized action`), on stdin that is not
-/// UTF-8, and on more than 64 KiB of input.
+/// UTF-8, and on more than 65536 bytes of input.
 #[derive(clap::Args)]
 pub struct Args {
     /// Print one JSON object per action instead of canonical text.

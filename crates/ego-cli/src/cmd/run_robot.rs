@@ -157,7 +157,11 @@ impl RobotArgs {
 
     /// The G1's executor (its speeds, limits and forward factor) with the
     /// motion mode and decision budget of the command line.
-    fn agent_config(&self, agent: &AgentArgs, decide_timeout_s: f64) -> anyhow::Result<AgentConfig> {
+    fn agent_config(
+        &self,
+        agent: &AgentArgs,
+        decide_timeout_s: f64,
+    ) -> anyhow::Result<AgentConfig> {
         let mut executor = g1_executor_config(self.max_speed, self.max_yaw_rate);
         let asked = agent.config(decide_timeout_s)?;
         executor.planner.mode = asked.executor.planner.mode;
