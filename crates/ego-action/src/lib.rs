@@ -6,8 +6,12 @@
 //! [`Action`]s, [`print`] writes the paper's canonical form back, and
 //! `print(parse(x))` is a fixed point. Structured language actions ([`Motion`])
 //! are quantized to the printed resolution (0.1 degree, 0.01 metre), so
-//! `parse(print(a)) == a` for every action. Natural language actions are routed
-//! by a [`KeywordTable`] that users can extend from TOML.
+//! `parse(print(a)) == a` for every action. Natural language actions are a
+//! closed set, recognised and routed by a [`KeywordTable`] that users can
+//! extend from TOML: text that is neither a motion nor starts with a keyword is
+//! [`ParseErrorKind::Unrecognized`], never a command. What models wrap actions
+//! in (Markdown, quotes, invisible characters, compatibility forms) is
+//! normalised away first; [`escape_controls`] makes model text safe to print.
 //!
 //! ```
 //! use ego_action::{parse, print, Action, Route};

@@ -115,6 +115,53 @@ fn run_prints_a_line_per_step() {
 }
 
 #[test]
+fn a_long_answer_is_cut_to_the_decision_budget_and_the_step_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let replay = dir.path().join("answers.txt");
+    let answer = vec!["Turn left 10 degrees"; 12].join("; ");
+    std::fs::write(&replay, format!("{answer}\nStop and no action\n")).unwrap();
+    let out = dir.path().join("out");
+    let o = egoactor(&[
+        "run",
+        "--suite",
+        "hri-single",
+        "--policy",
+        &format!("replay:{}", replay.display()),
+        "--max-actions-per-decision",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let s = text(&o.stdout);
+    assert!(
+        s.contains("truncated: cut by --max-actions-per-decision after 3 actions, 9 dropped"),
+        "{s}"
+    );
+    let episode = std::fs::read_dir(out.join("episodes"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    let steps = std::fs::read_to_string(episode.path().join("steps.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(steps.lines().next().unwrap()).unwrap();
+    assert_eq!(
+        first["actions"].as_array().unwrap().len(),
+        3,
+        "only the budget ran"
+    );
+    assert_eq!(first["truncated"]["limit"], "actions");
+    assert_eq!(first["truncated"]["kept"], 3);
+    assert_eq!(first["truncated"]["dropped"], 9);
+    assert!(
+        first["stop"].is_null(),
+        "a cut decision is no implicit stop: the agent asks again"
+    );
+    let second: serde_json::Value = serde_json::from_str(steps.lines().nth(1).unwrap()).unwrap();
+    assert!(second["truncated"].is_null());
+}
+
+#[test]
 fn the_native_policy_drives_the_closed_loop() {
     // The tiny random-weight fixture writes gibberish: the loop must carry it
     // through honestly (an NLA nobody can execute, or an unusable decision).

@@ -78,14 +78,18 @@ impl Args {
                     )
                 })
                 .collect();
-            println!(
-                "step {:>2}  {text}  → ({:.2}, {:.2}, {:.0}°)  collisions {}  decide {:.1} ms{}{}",
+            let line = format!(
+                "step {:>2}  {text}  → ({:.2}, {:.2}, {:.0}°)  collisions {}  decide {:.1} ms{}{}{}",
                 s.step,
                 p.x,
                 p.y,
                 p.yaw.to_degrees(),
                 s.collisions,
                 s.timings.decide_ms,
+                s.truncated
+                    .as_ref()
+                    .map(|t| format!("  truncated: {t}"))
+                    .unwrap_or_default(),
                 if events.is_empty() {
                     String::new()
                 } else {
@@ -96,6 +100,8 @@ impl Args {
                     .map(|c| format!("  stop: {c}"))
                     .unwrap_or_default(),
             );
+            // Model and server text reach the terminal here: control sequences are escaped.
+            println!("{}", ego_action::escape_controls(&line));
         })?;
         std::fs::create_dir_all(&self.out)?;
         write_steps(&self.out, &r)?;
