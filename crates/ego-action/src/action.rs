@@ -120,9 +120,11 @@ impl Interaction {
     }
 }
 
-/// A manipulation command, kept verbatim: `Pour from the bottle into the cup`.
+/// A manipulation command, kept verbatim: `Pour from the bottle into the cup`,
+/// with the keyword-table verb it starts with (`pour`).
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Manipulation {
+    pub(crate) verb: String,
     pub(crate) text: String,
 }
 
@@ -130,6 +132,13 @@ impl Manipulation {
     /// The command text, verbatim.
     pub fn text(&self) -> &str {
         &self.text
+    }
+
+    /// The manipulation verb of the keyword table that the command starts
+    /// with, lowercase (`pick up`, `turn on`, `pour`); empty for a command
+    /// read from JSON that no built-in verb matches.
+    pub fn verb(&self) -> &str {
+        &self.verb
     }
 }
 

@@ -146,9 +146,14 @@ fn from_json(j: ActionJson) -> Result<Action, String> {
             }
             Action::Interaction(Interaction { preset, text })
         }
-        "manipulation" => Action::Manipulation(Manipulation {
-            text: required_text(j.text, "manipulation")?,
-        }),
+        "manipulation" => {
+            let text = required_text(j.text, "manipulation")?;
+            let verb = match crate::keywords::KeywordTable::default().classify(&text) {
+                crate::keywords::Class::Manipulation(v) => v.to_string(),
+                _ => String::new(),
+            };
+            Action::Manipulation(Manipulation { verb, text })
+        }
         "stop" => Action::Stop,
         other => return Err(format!("unknown action type `{other}`")),
     };

@@ -113,7 +113,8 @@ pub(crate) enum Class<'t> {
         keyword_len: usize,
     },
     Preset(&'t str),
-    Manipulation,
+    /// A manipulation, and the verb it starts with.
+    Manipulation(&'t str),
     /// No keyword at the start: not an action.
     Unrecognized,
 }
@@ -248,7 +249,7 @@ impl KeywordTable {
         for m in &self.manipulation {
             let len = m.len();
             if starts_with_word(&n, m) && best.is_none_or(|(l, _)| len > l) {
-                best = Some((len, Class::Manipulation));
+                best = Some((len, Class::Manipulation(m)));
             }
         }
         best.map_or(Class::Unrecognized, |(_, c)| c)
@@ -299,7 +300,10 @@ mod tests {
         assert_eq!(t.classify("Stop and no action"), Class::Stop);
         assert_eq!(t.classify("STOP"), Class::Stop);
         assert_eq!(t.classify("Stop the fan"), Class::Unrecognized);
-        assert_eq!(t.classify("Turn off the fan"), Class::Manipulation);
+        assert!(matches!(
+            t.classify("Turn off the fan"),
+            Class::Manipulation(_)
+        ));
         assert_eq!(t.classify("Say hi to the boy"), Class::Preset("say_hi"));
         assert!(matches!(
             t.classify("Say \"hi\""),
@@ -318,10 +322,17 @@ mod tests {
             Class::Preset("confirm")
         );
         assert_eq!(t.classify("Asking is fine"), Class::Unrecognized);
-        assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
+        assert!(matches!(
+            t.classify("Pick up the cup"),
+            Class::Manipulation(_)
+        ));
         assert_eq!(
             t.classify("Pour from the bottle into the cup"),
-            Class::Manipulation
+            Class::Manipulation("pour")
+        );
+        assert_eq!(
+            t.classify("Pick up the cup"),
+            Class::Manipulation("pick up")
         );
         assert_eq!(t.classify("Shake head at the man"), Class::Preset("deny"));
         for junk in [
@@ -360,8 +371,14 @@ mod tests {
         assert_eq!(t.classify("High five the kid"), Class::Preset("high_five"));
         let t =
             KeywordTable::from_toml_str("manipulation = [\"Stir\"]", Path::new("k.toml")).unwrap();
-        assert_eq!(t.classify("stir the soup"), Class::Manipulation);
-        assert_eq!(t.classify("Pick up the cup"), Class::Manipulation);
+        assert!(matches!(
+            t.classify("stir the soup"),
+            Class::Manipulation(_)
+        ));
+        assert!(matches!(
+            t.classify("Pick up the cup"),
+            Class::Manipulation(_)
+        ));
         assert_eq!(t.classify("Wave to the man"), Class::Preset("wave"));
     }
 

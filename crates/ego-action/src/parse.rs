@@ -670,7 +670,10 @@ fn parse_nla(phrase: &str, options: &ParseOptions) -> Result<Action, ParseErrorK
             preset: preset.to_string(),
             text,
         }),
-        Class::Manipulation => Action::Manipulation(Manipulation { text }),
+        Class::Manipulation(verb) => Action::Manipulation(Manipulation {
+            verb: verb.to_string(),
+            text,
+        }),
         Class::Unrecognized => return Err(ParseErrorKind::Unrecognized),
     })
 }

@@ -118,7 +118,7 @@ fn run_prints_a_line_per_step() {
 fn a_long_answer_is_cut_to_the_decision_budget_and_the_step_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let replay = dir.path().join("answers.txt");
-    let answer = vec!["Turn left 10 degrees"; 12].join("; ");
+    let answer = ["Turn left 10 degrees"; 12].join("; ");
     std::fs::write(&replay, format!("{answer}\nStop and no action\n")).unwrap();
     let out = dir.path().join("out");
     let o = egoactor(&[

@@ -11,9 +11,8 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use ego_data::{NoProgress, SimConfig, build_sim};
-use ego_eval::PolicySpec;
 use ego_runtime::AgentConfig;
-use ego_sim::{NoiseMode, Suite};
+use ego_sim::{NoiseMode, PolicySpec, Suite};
 
 fn config() -> SimConfig {
     let episodes = std::env::var("EGO_BENCH_EPISODES")

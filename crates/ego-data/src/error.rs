@@ -72,9 +72,6 @@ pub enum Error {
     /// The simulator refused an episode.
     #[error(transparent)]
     Sim(#[from] ego_sim::Error),
-    /// The benchmark layer refused a policy or a world.
-    #[error(transparent)]
-    Eval(#[from] ego_eval::Error),
     /// The runtime refused its configuration.
     #[error(transparent)]
     Runtime(#[from] ego_runtime::Error),

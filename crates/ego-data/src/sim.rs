@@ -15,10 +15,11 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
 use ego_context::{HistoryEntry, ImageRef, RecentEntry, Sample, select_frames};
-use ego_eval::{PolicySpec, SharedWorld, SimBody, SimCamera, SimSkills, lock};
 use ego_policy::{Decision, Policy};
-use ego_runtime::{Agent, AgentConfig, AgentIo};
-use ego_sim::{Episode, NoiseMode, Oracle, OracleConfig, Suite};
+use ego_runtime::{Agent, AgentConfig};
+use ego_sim::{
+    Episode, NoiseMode, Oracle, OracleConfig, PolicySpec, SharedWorld, SimIo, Suite, lock,
+};
 
 use crate::dataset::{BuildSpec, Progress, UnitContext, build};
 use crate::error::{Error, Result};
@@ -118,33 +119,22 @@ pub fn sim_units(config: &SimConfig) -> Result<Vec<(String, Arc<Episode>)>> {
 pub fn sim_unit(config: &SimConfig, episode: &Episode, cx: &mut UnitContext<'_>) -> Result<()> {
     // The benchmark's world seed for run 1, so data and `egoactor bench` see the same episode.
     // Run 1 of the benchmark: the same world the bench's first run sees.
-    let options = ego_eval::world_options(episode, 1, config.noise);
-    let world: SharedWorld = Arc::new(Mutex::new(episode.world(options)?));
+    let options = episode.world_options(1, config.noise);
+    let mut io = SimIo::new(episode.world(options)?);
     let drive = match config.policy {
         PolicySpec::Oracle => None,
-        ref spec => Some(spec.build(episode, &world, config.seed.wrapping_add(1))?),
+        ref spec => Some(spec.build(episode, &io.world, config.seed.wrapping_add(1))?),
     };
     let visits = Arc::new(Mutex::new(Vec::new()));
     let policy = Labelling {
         drive,
         oracle: Oracle::new(episode, OracleConfig::default())?,
-        world: world.clone(),
+        world: io.world.clone(),
         visits: visits.clone(),
     };
     let mut agent =
         Agent::new(config.agent, Box::new(policy))?.with_image_options(cx.options().clone());
-    let mut body = SimBody::new(world.clone());
-    let mut camera = SimCamera::new(world.clone());
-    let mut skills = SimSkills::new(world.clone());
-    let record = agent.run(
-        &episode.instruction,
-        &mut AgentIo {
-            body: &mut body,
-            camera: &mut camera,
-            skills: &mut skills,
-        },
-        &mut |_| {},
-    );
+    let record = agent.run(&episode.instruction, &mut io.agent_io(), &mut |_| {});
     drop(agent);
     let visits = std::mem::take(&mut *visits.lock().unwrap_or_else(PoisonError::into_inner));
     let model = config.policy.name();

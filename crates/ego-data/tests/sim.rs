@@ -7,10 +7,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{shard_json, tree};
-use ego_data::{Manifest, NoProgress, Progress, SimConfig, build_sim, read_samples};
-use ego_eval::{BenchConfig, PolicySpec, run_episode};
+use ego_data::{Manifest, NoProgress, Progress, SimConfig, build_sim};
 use ego_runtime::AgentConfig;
-use ego_sim::{NoiseMode, Suite};
+use ego_sim::{NoiseMode, PolicySpec, Suite};
 
 fn config(episodes: usize, policy: PolicySpec) -> SimConfig {
     SimConfig {
@@ -20,67 +19,6 @@ fn config(episodes: usize, policy: PolicySpec) -> SimConfig {
         policy,
         agent: AgentConfig::default(),
         noise: NoiseMode::Off,
-    }
-}
-
-#[test]
-fn demonstrations_are_the_benchmarks_oracle_steps() {
-    let out = tempfile::tempdir().unwrap();
-    let c = config(2, PolicySpec::Oracle);
-    let m = build_sim(out.path(), &c, 16, &NoProgress).unwrap();
-    assert_eq!((m.source.as_str(), m.units, m.shards.len()), ("sim", 2, 1));
-    let samples = shard_json(out.path());
-    assert_eq!(samples.len() as u64, m.samples);
-    // the same episodes run by the benchmark: our targets are its steps' actions
-    let bench = BenchConfig {
-        suites: c.suites.clone(),
-        episodes: c.episodes,
-        runs: 1,
-        seed: c.seed,
-        policy: PolicySpec::Oracle,
-        agent: c.agent,
-        noise: c.noise,
-        save_frames: false,
-    };
-    let mut expected = Vec::new();
-    for e in ego_eval::generate(&bench).unwrap() {
-        let r = run_episode(&e, 1, &bench).unwrap();
-        for s in &r.record.steps {
-            expected.push((e.id.clone(), s.step as usize, s.actions.join("; ")));
-        }
-    }
-    let got: Vec<(String, usize, String)> = samples
-        .iter()
-        .map(|s| {
-            (
-                s["meta"]["episode"].as_str().unwrap().to_string(),
-                s["meta"]["step"].as_u64().unwrap() as usize,
-                s["target"].as_str().unwrap().to_string(),
-            )
-        })
-        .collect();
-    assert_eq!(got, expected);
-    // each episode ends with an NLA or the stop, and recent actions are the earlier targets
-    for w in samples.windows(2) {
-        if w[0]["meta"]["episode"] == w[1]["meta"]["episode"] {
-            let recent = w[1]["recent"].as_array().unwrap();
-            assert_eq!(recent[recent.len() - 2]["actions"], w[0]["target"]);
-        } else {
-            let last = ego_action::parse(w[0]["target"].as_str().unwrap()).unwrap();
-            assert!(
-                last.iter().any(ego_action::Action::is_nla),
-                "{}",
-                w[0]["target"]
-            );
-        }
-    }
-    // images at their slots' resolutions, paths relative to the folder
-    for (_, _, s) in read_samples(out.path()).unwrap() {
-        let images = s
-            .prepare_images(&ego_context::ImageOptions::default())
-            .unwrap();
-        assert!(images.history.iter().all(|i| i.height() == 240));
-        assert!(images.recent.iter().all(|i| i.height() == 480));
     }
 }
 

@@ -6,9 +6,9 @@
 use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use ego_eval::{BenchConfig, PolicySpec, run_episode};
+use ego_eval::{BenchConfig, run_episode};
 use ego_runtime::AgentConfig;
-use ego_sim::{NoiseMode, Suite, generate_episode};
+use ego_sim::{NoiseMode, PolicySpec, Suite, generate_episode};
 
 fn bench(c: &mut Criterion) {
     let config = BenchConfig {

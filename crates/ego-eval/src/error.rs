@@ -5,9 +5,6 @@ use std::path::PathBuf;
 /// Anything that can go wrong while benchmarking.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// A policy name the runner does not know.
-    #[error("unknown policy `{0}` (expected oracle, stop, random, forward, replay:FILE or http)")]
-    UnknownPolicy(String),
     /// A suite name the runner does not know.
     #[error(
         "unknown suite `{0}` (expected all or a comma-separated list of hri-single, hri-multi, manip, traverse, vln)"

@@ -2,19 +2,17 @@
 //! fixed seeds, each run independent.
 
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
-use ego_runtime::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord};
+use ego_runtime::{Agent, AgentConfig, EpisodeRecord, StepRecord};
 use ego_sim::{
-    Collision, Episode, Event, NavGrid, NoiseMode, Suite, World, WorldOptions, render_pose,
+    Collision, Episode, Event, NavGrid, NoiseMode, PolicySpec, SimIo, Suite, lock, render_pose,
 };
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::metrics::EpisodeOutcome;
-use crate::policies::PolicySpec;
-use crate::sim_io::{SimBody, SimCamera, SimSkills, lock};
 use crate::ssim::ssim_rgb;
 
 /// What to run.
@@ -91,19 +89,6 @@ fn category(e: &Episode) -> String {
     split.unwrap_or(task)
 }
 
-/// The world settings of one run of an episode: the noise model seeded by
-/// episode and run, so each run is an independent, reproducible draw.
-pub fn world_options(episode: &Episode, run: usize, noise: NoiseMode) -> WorldOptions {
-    WorldOptions {
-        noise,
-        seed: episode
-            .seed
-            .wrapping_mul(1_000_003)
-            .wrapping_add(episode.index as u64 * 7919 + run as u64),
-        ..WorldOptions::default()
-    }
-}
-
 /// Runs one episode once.
 pub fn run_episode(
     episode: &Arc<Episode>,
@@ -120,27 +105,17 @@ pub fn run_episode_with(
     config: &BenchConfig,
     on_step: &mut dyn FnMut(&StepRecord),
 ) -> Result<EpisodeResult> {
-    let options = world_options(episode, run, config.noise);
-    let world: Arc<Mutex<World>> = Arc::new(Mutex::new(episode.world(options)?));
+    let options = episode.world_options(run, config.noise);
+    let mut io = SimIo::new(episode.world(options)?);
     let policy = config
         .policy
-        .build(episode, &world, config.seed.wrapping_add(run as u64))?;
+        .build(episode, &io.world, config.seed.wrapping_add(run as u64))?;
     let mut agent = Agent::new(config.agent, policy)?;
-    let mut body = SimBody::new(world.clone());
-    let mut camera = SimCamera::new(world.clone());
-    camera.keep = config.save_frames;
-    let mut skills = SimSkills::new(world.clone());
+    io.camera.keep = config.save_frames;
     let start = episode.start;
-    let record = agent.run(
-        &episode.instruction,
-        &mut AgentIo {
-            body: &mut body,
-            camera: &mut camera,
-            skills: &mut skills,
-        },
-        on_step,
-    );
-    let mut w = lock(&world);
+    let record = agent.run(&episode.instruction, &mut io.agent_io(), on_step);
+    let frames = std::mem::take(&mut io.camera.frames);
+    let mut w = lock(&io.world);
     let pose = w.pose();
     let goal = episode.goal;
     let grid = NavGrid::new(&w.scene().clone(), &options.body);
@@ -188,7 +163,7 @@ pub fn run_episode_with(
         events: w.events().to_vec(),
         path,
         episode: Some(episode.clone()),
-        frames: std::mem::take(&mut camera.frames),
+        frames,
     })
 }
 

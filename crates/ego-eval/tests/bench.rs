@@ -4,8 +4,9 @@
 
 use std::sync::Arc;
 
-use ego_eval::{BenchConfig, EpisodeResult, PolicySpec, Report, generate, run_all, run_episode};
+use ego_eval::{BenchConfig, EpisodeResult, Report, generate, run_all, run_episode};
 use ego_runtime::AgentConfig;
+use ego_sim::PolicySpec;
 use ego_sim::{NoiseMode, Suite};
 
 fn config(policy: PolicySpec, suites: Vec<Suite>, episodes: usize) -> BenchConfig {

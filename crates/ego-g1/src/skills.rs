@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use ego_action::{Interaction, Manipulation, Speech};
 use ego_runtime::{SkillOutcome, Skills};
 
 use crate::clock::Clock;
@@ -54,14 +55,16 @@ impl G1Skills {
 }
 
 impl Skills for G1Skills {
-    fn speak(&mut self, verb: &str, utterance: &str) -> ego_runtime::Result<SkillOutcome> {
-        Ok(match self.speaker.say(utterance) {
+    fn speak(&mut self, speech: &Speech) -> ego_runtime::Result<SkillOutcome> {
+        let verb = speech.verb();
+        Ok(match self.speaker.say(speech.utterance()) {
             Ok(how) => SkillOutcome::ok(format!("{verb}: {how}")),
             Err(e) => SkillOutcome::failed(e.to_string()),
         })
     }
 
-    fn interact(&mut self, preset: &str, text: &str) -> ego_runtime::Result<SkillOutcome> {
+    fn interact(&mut self, interaction: &Interaction) -> ego_runtime::Result<SkillOutcome> {
+        let (preset, text) = (interaction.preset(), interaction.text());
         let Some(steps) = self.presets.get(preset) else {
             return Ok(SkillOutcome::failed(format!(
                 "no G1 preset mapped for `{preset}` ({text})"
@@ -79,10 +82,10 @@ impl Skills for G1Skills {
         )))
     }
 
-    fn manipulate(&mut self, command: &str) -> ego_runtime::Result<SkillOutcome> {
+    fn manipulate(&mut self, manipulation: &Manipulation) -> ego_runtime::Result<SkillOutcome> {
         match &mut self.manipulator {
             Some(m) => Ok(m
-                .run(command)
+                .run(manipulation.text())
                 .unwrap_or_else(|e| SkillOutcome::failed(e.to_string()))),
             None => Ok(SkillOutcome::failed(
                 "no manipulation policy configured (--gr00t)",

@@ -68,13 +68,13 @@ fn body(rpc: Arc<DdsRpc>) -> G1Body {
 
 struct NoSkills;
 impl Skills for NoSkills {
-    fn speak(&mut self, _: &str, _: &str) -> ego_runtime::Result<SkillOutcome> {
+    fn speak(&mut self, _: &ego_action::Speech) -> ego_runtime::Result<SkillOutcome> {
         Ok(SkillOutcome::failed("none"))
     }
-    fn interact(&mut self, _: &str, _: &str) -> ego_runtime::Result<SkillOutcome> {
+    fn interact(&mut self, _: &ego_action::Interaction) -> ego_runtime::Result<SkillOutcome> {
         Ok(SkillOutcome::failed("none"))
     }
-    fn manipulate(&mut self, _: &str) -> ego_runtime::Result<SkillOutcome> {
+    fn manipulate(&mut self, _: &ego_action::Manipulation) -> ego_runtime::Result<SkillOutcome> {
         Ok(SkillOutcome::failed("none"))
     }
 }

@@ -62,7 +62,9 @@ fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
         0.5,
     )
     .with_manipulator(Box::new(m));
-    let o = skills.manipulate("Pick up the water bottle").unwrap();
+    let o = skills
+        .manipulate(&manipulation("Pick up the water bottle"))
+        .unwrap();
     assert!(o.success, "{o:?}");
     let log = peer.wait_entries(3);
     assert_eq!(log[0]["endpoint"], "ping");
@@ -140,4 +142,11 @@ fn a_timeout_recreates_the_socket_and_the_next_call_works() {
         }
     }
     assert!(ok, "a fresh REQ socket gets answers again");
+}
+
+fn manipulation(text: &str) -> ego_action::Manipulation {
+    match ego_action::parse(text).unwrap().remove(0) {
+        ego_action::Action::Manipulation(m) => m,
+        other => panic!("{text:?} is {other:?}"),
+    }
 }

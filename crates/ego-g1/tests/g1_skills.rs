@@ -28,9 +28,13 @@ fn skills(rec: &Recorder, clock: &ManualClock, voice: bool) -> G1Skills {
 fn presets_become_arm_actions_with_their_holds() {
     let (rec, clock) = (Recorder::new(), ManualClock::new());
     let mut s = skills(&rec, &clock, false);
-    assert!(s.interact("say_hi", "Say hi to the boy").unwrap().success);
     assert!(
-        s.interact("shake_hands", "Shake hands with her")
+        s.interact(&interaction("Say hi to the boy"))
+            .unwrap()
+            .success
+    );
+    assert!(
+        s.interact(&interaction("Shake hands with her"))
             .unwrap()
             .success
     );
@@ -51,16 +55,24 @@ fn presets_become_arm_actions_with_their_holds() {
         (ego_g1::Clock::now(&clock) - 3.0).abs() < 1e-9,
         "the hand is held 3 s"
     );
-    let o = s.interact("nod", "Nod to him").unwrap();
+    let o = s.interact(&interaction("Nod to him")).unwrap();
     assert!(!o.success && o.reason.contains("no G1 preset"), "{o:?}");
-    assert!(!s.manipulate("Pick up the cup").unwrap().success);
+    assert!(
+        !s.manipulate(&manipulation("Pick up the cup"))
+            .unwrap()
+            .success
+    );
 }
 
 #[test]
 fn speech_through_the_voice_service_is_tts_maker() {
     let (rec, clock) = (Recorder::new(), ManualClock::new());
     let mut s = skills(&rec, &clock, true);
-    assert!(s.speak("ask", "Where is the kitchen?").unwrap().success);
+    assert!(
+        s.speak(&ego_action::Speech::new("ask", "Where is the kitchen?").unwrap())
+            .unwrap()
+            .success
+    );
     let r = &rec.sent()[0];
     assert_eq!((r.service.as_str(), r.api_id), ("voice", 1001));
     assert_eq!(
@@ -122,7 +134,9 @@ fn espeak_ng_writes_speech_length_audio() {
         PresetTable::default(),
         0.5,
     );
-    let o = s.speak("ask", "Excuse me, where is the bathroom?").unwrap();
+    let o = s
+        .speak(&ego_action::Speech::new("ask", "Excuse me, where is the bathroom?").unwrap())
+        .unwrap();
     assert!(o.success, "{o:?}");
     let wav = std::fs::read(dir.path().join("utterance-0001.wav")).unwrap();
     let (rate, channels, bits, n, peak) = wav_stats(&wav);
@@ -133,4 +147,18 @@ fn espeak_ng_writes_speech_length_audio() {
     );
     assert!(peak > 1000, "not silence: peak {peak}");
     println!("espeak-ng: {seconds:.2} s at {rate} Hz, peak {peak}");
+}
+
+fn interaction(text: &str) -> ego_action::Interaction {
+    match ego_action::parse(text).unwrap().remove(0) {
+        ego_action::Action::Interaction(i) => i,
+        other => panic!("{text:?} is {other:?}"),
+    }
+}
+
+fn manipulation(text: &str) -> ego_action::Manipulation {
+    match ego_action::parse(text).unwrap().remove(0) {
+        ego_action::Action::Manipulation(m) => m,
+        other => panic!("{text:?} is {other:?}"),
+    }
 }

@@ -75,6 +75,14 @@ pub enum Error {
         /// What went wrong, as the engine reported it.
         message: String,
     },
+    /// A file a policy reads (a replay log) that cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
     /// A policy that has nothing more to say (a scripted policy at its end).
     #[error("policy {0} has no more decisions")]
     Exhausted(String),

@@ -1,4 +1,5 @@
-//! Who decides: the Policy trait and the OpenAI-compatible HTTP backend.
+//! Who decides: the Policy trait, the OpenAI-compatible HTTP backend, and the
+//! model-free policies a robot can run (stop, replay, one shared model).
 //!
 //! A [`Policy`] turns an EgoActing [`Sample`](ego_context::Sample) into a
 //! [`Decision`]: the model's raw text, the parsed actions (or the parse error,
@@ -21,8 +22,10 @@
 
 mod decision;
 mod error;
+mod fixed;
 mod http;
 
 pub use self::decision::{Decision, Policy, ScriptedPolicy, Timings};
 pub use self::error::{Error, Result};
+pub use self::fixed::{ConstantPolicy, SharedPolicy};
 pub use self::http::{HttpConfig, HttpPolicy};

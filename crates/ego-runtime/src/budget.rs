@@ -8,7 +8,8 @@
 //! the text states them, before the forward factor), a total rotation of
 //! [`DecisionBudget::max_degrees`] (turns and head pitch) and
 //! [`DecisionBudget::max_seconds`] of motion (each motion's duration at the
-//! planner's speeds after the safety clamp, before ramps). The motion that
+//! planner's speeds after the safety clamp; each motion's ramps from and to
+//! rest add at most top speed / acceleration + 0.3 s to that). The motion that
 //! crosses a limit is shortened to what is left (rounded down to the printed
 //! resolution, dropped if nothing is left); everything after it is dropped.
 //! The execution report says which limit cut the decision.

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::budget::{Budgeted, DecisionBudget, Truncation};
 use crate::error::Result;
 use crate::planner::{PlanStep, Planner, PlannerConfig};
-use crate::safety::{Ramp, SafetyLimits};
+use crate::safety::{Ramp, SafetyLimits, profile};
 use crate::segment::Segment;
 use crate::stop::{StopCause, StopHandle};
 use crate::traits::{Body, SkillOutcome, Skills};
@@ -233,8 +233,10 @@ impl Executor {
         Ok(())
     }
 
-    /// Holds one segment through the safety layer in fresh short commands.
-    /// Returns false when the plan must end (stop request or collision).
+    /// Holds one segment through the safety layer in fresh short commands: a
+    /// velocity profile from rest to rest that keeps the segment's exact
+    /// displacement within the acceleration limits ([`profile`]). Returns false
+    /// when the plan must end (stop request or collision).
     fn hold(
         &mut self,
         seg: &Segment,
@@ -243,15 +245,15 @@ impl Executor {
         report: &mut ExecutionReport,
     ) -> Result<bool> {
         let limits = self.config.safety;
-        let target = limits.clamp(seg);
-        let mut remaining = target.duration;
-        while remaining > 1e-9 {
-            let dt = remaining.min(limits.max_command_s);
-            let cmd = self.ramp.toward(&target, dt, &limits);
+        // Each profile starts at rest: bring a previous motion down first.
+        if !self.settle(drive, stop, report)? {
+            return Ok(false);
+        }
+        for cmd in profile(&limits.clamp(seg), &limits) {
+            self.ramp.set_last(cmd);
             if !self.send(&cmd, drive, stop, report)? {
                 return Ok(false);
             }
-            remaining -= dt;
         }
         Ok(true)
     }
@@ -317,9 +319,9 @@ fn is_zero_velocity(s: &Segment) -> bool {
 
 fn run_skill(action: &Action, skills: &mut dyn Skills) -> Result<SkillOutcome> {
     match action {
-        Action::Speech(s) => skills.speak(s.verb(), s.utterance()),
-        Action::Interaction(i) => skills.interact(i.preset(), i.text()),
-        Action::Manipulation(m) => skills.manipulate(m.text()),
+        Action::Speech(s) => skills.speak(s),
+        Action::Interaction(i) => skills.interact(i),
+        Action::Manipulation(m) => skills.manipulate(m),
         Action::Motion(_) | Action::Stop => Ok(SkillOutcome::failed("not a skill action")),
     }
 }

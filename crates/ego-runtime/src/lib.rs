@@ -32,7 +32,7 @@ pub use self::budget::{BudgetLimit, Budgeted, DecisionBudget, Truncation};
 pub use self::error::{Error, Result};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
-pub use self::safety::{Ramp, SafetyLimits};
+pub use self::safety::{Ramp, SafetyLimits, profile};
 pub use self::segment::Segment;
 pub use self::stop::{StopCause, StopHandle};
 pub use self::traits::{Body, Camera, CommandOutcome, Frame, Odometry, SkillOutcome, Skills};

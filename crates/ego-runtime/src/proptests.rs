@@ -159,12 +159,14 @@ proptest! {
         let planner = Planner::new(config.planner).unwrap();
         let planned: f64 = planner.plan(executed).iter().map(|s| config.safety.clamp(s).duration).sum();
         prop_assert!(planned <= max_seconds + 1e-6, "{planned} s > {max_seconds}");
-        // What the body did: the plan plus at most one ramp-down tail per settle.
+        // What the body did: the plan plus, per segment, its ramps (speed up
+        // and down at the acceleration limits, one tick of rounding, one at rest).
         let l = config.safety;
-        let tail = (l.max_vx.max(l.max_vy) / l.max_accel).max(l.max_wz / l.max_yaw_accel) + l.max_command_s;
-        let settles = 1 + executed.iter().filter(|a| a.is_nla()).count();
+        let ramps = (l.max_vx.max(l.max_vy) / l.max_accel).max(l.max_wz / l.max_yaw_accel)
+            + 3.0 * l.max_command_s;
+        let segments = planner.plan(executed).len();
         let commanded: f64 = body.commands.iter().map(|c| c.duration).sum();
-        prop_assert!(commanded <= max_seconds + tail * settles as f64 + 1e-6,
+        prop_assert!(commanded <= max_seconds + ramps * segments as f64 + 1e-6,
             "{commanded} s commanded for a budget of {max_seconds} s");
         let walked = body.odo.x.hypot(body.odo.y);
         prop_assert!(walked <= max_meters + 0.05, "walked {walked} m > {max_meters}");

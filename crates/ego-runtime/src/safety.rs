@@ -108,6 +108,71 @@ impl SafetyLimits {
     }
 }
 
+/// The commands that hold `target` (already clamped) under the acceleration
+/// limits with exactly its displacement: a trapezoid of `max_command_s` ticks
+/// from rest to rest, scaled down uniformly so that the commanded velocity
+/// integrates to `target`'s velocity × duration on every axis, then one
+/// command at rest. Every axis keeps its ratio, so an arc stays an arc; each
+/// command changes the velocity by at most the acceleration limits over its
+/// own duration. Height and head pitch are position-controlled joints and
+/// are not ramped.
+pub fn profile(target: &Segment, limits: &SafetyLimits) -> Vec<Segment> {
+    let dt = limits.max_command_s;
+    let total = target.duration;
+    if !(total.is_finite() && total > 0.0) || target.is_still() {
+        return Vec::new();
+    }
+    // Largest change of the speed fraction u in one tick.
+    let mut step = f64::INFINITY;
+    for (v, accel) in [
+        (target.vx, limits.max_accel),
+        (target.vy, limits.max_accel),
+        (target.wz, limits.max_yaw_accel),
+    ] {
+        if v != 0.0 {
+            step = step.min(accel * dt / v.abs());
+        }
+    }
+    // Full-speed seconds of `n` ticks of the unscaled trapezoid.
+    let shape = |k: usize, n: usize| (step * k as f64).min(step * (n + 1 - k) as f64).min(1.0);
+    let covered = |n: usize| dt * (1..=n).map(|k| shape(k, n)).sum::<f64>();
+    let ramp_ticks = if step.is_finite() {
+        (1.0 / step).ceil() as usize
+    } else {
+        0
+    };
+    let mut hi = (total / dt).ceil() as usize + 2 * ramp_ticks + 2;
+    while covered(hi) < total {
+        hi *= 2;
+    }
+    let mut lo = 1;
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if covered(mid) >= total {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    let n = lo;
+    let scale = total / covered(n);
+    let mut out: Vec<Segment> = (1..=n)
+        .map(|k| {
+            let u = shape(k, n) * scale;
+            Segment {
+                vx: target.vx * u,
+                vy: target.vy * u,
+                wz: target.wz * u,
+                vz: target.vz * u,
+                pitch_rate: target.pitch_rate * u,
+                duration: dt,
+            }
+        })
+        .collect();
+    out.push(Segment::idle(dt));
+    out
+}
+
 /// Limits how fast the commanded velocity changes: each command moves from
 /// the previous one toward the target by at most the acceleration limits over
 /// its duration, scaling the whole change uniformly so an arc stays an arc.
@@ -120,6 +185,11 @@ impl Ramp {
     /// The velocity last commanded.
     pub fn last(&self) -> Segment {
         self.last
+    }
+
+    /// Records `s` as the velocity last commanded.
+    pub fn set_last(&mut self, s: Segment) {
+        self.last = s;
     }
 
     /// Forgets the last command (after a stop, the body is still).
@@ -216,6 +286,49 @@ mod tests {
             r.toward(&seg(0.5, 0.5, 1.0), 0.1, &l);
         }
         assert!((r.last().vx - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_profile_keeps_the_displacement_exactly_within_the_limits() {
+        let l = SafetyLimits::default();
+        for target in [
+            seg(0.5, 0.0, 2.0),
+            seg(0.3, -0.4, 1.37),
+            seg(0.0, 0.785, 2.0),
+            seg(0.5, 0.0, 0.05),
+        ] {
+            let cmds = profile(&target, &l);
+            let moved: f64 = cmds.iter().map(|c| c.vx * c.duration).sum();
+            let turned: f64 = cmds.iter().map(|c| c.wz * c.duration).sum();
+            assert!(
+                (moved - target.vx * target.duration).abs() < 1e-9,
+                "{moved}"
+            );
+            assert!(
+                (turned - target.wz * target.duration).abs() < 1e-9,
+                "{turned}"
+            );
+            let mut prev = Segment::default();
+            for c in &cmds {
+                assert!(c.duration <= l.max_command_s + 1e-12);
+                assert!((c.vx - prev.vx).abs() <= l.max_accel * c.duration + 1e-9);
+                assert!((c.wz - prev.wz).abs() <= l.max_yaw_accel * c.duration + 1e-9);
+                assert!(c.vx.abs() <= target.vx.abs() + 1e-12);
+                if c.vx != 0.0 {
+                    assert!(
+                        (c.wz / c.vx - target.wz / target.vx).abs() < 1e-9,
+                        "an arc stays an arc"
+                    );
+                }
+                prev = *c;
+            }
+            assert!(cmds.last().unwrap().is_still() || is_rest(cmds.last().unwrap()));
+        }
+        assert!(profile(&Segment::idle(1.0), &l).is_empty());
+    }
+
+    fn is_rest(s: &Segment) -> bool {
+        s.vx == 0.0 && s.vy == 0.0 && s.wz == 0.0 && s.vz == 0.0 && s.pitch_rate == 0.0
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use ego_action::{Interaction, Manipulation, Speech};
 use image::RgbImage;
 
 use crate::error::Result;
@@ -76,16 +77,16 @@ impl Body for RecordingBody {
 pub struct RecordingSkills(pub Vec<String>);
 
 impl Skills for RecordingSkills {
-    fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome> {
-        self.0.push(format!("speak {verb} {utterance}"));
+    fn speak(&mut self, s: &Speech) -> Result<SkillOutcome> {
+        self.0.push(format!("speak {} {}", s.verb(), s.utterance()));
         Ok(SkillOutcome::ok("spoken"))
     }
-    fn interact(&mut self, preset: &str, _text: &str) -> Result<SkillOutcome> {
-        self.0.push(format!("preset {preset}"));
+    fn interact(&mut self, i: &Interaction) -> Result<SkillOutcome> {
+        self.0.push(format!("preset {}", i.preset()));
         Ok(SkillOutcome::ok("done"))
     }
-    fn manipulate(&mut self, command: &str) -> Result<SkillOutcome> {
-        self.0.push(format!("manipulate {command}"));
+    fn manipulate(&mut self, m: &Manipulation) -> Result<SkillOutcome> {
+        self.0.push(format!("manipulate {}", m.text()));
         Ok(SkillOutcome::failed("nothing to grab"))
     }
 }

@@ -4,6 +4,7 @@
 
 use std::sync::Arc;
 
+use ego_action::{Interaction, Manipulation, Speech};
 use image::RgbImage;
 
 use crate::error::Result;
@@ -104,12 +105,14 @@ impl SkillOutcome {
 }
 
 /// The natural-language skills: speech, preset interactions, manipulation.
+/// They get the parsed actions themselves, never text to parse again.
 pub trait Skills: Send {
-    /// Says an utterance (`verb` is `ask`, `speak`, …).
-    fn speak(&mut self, verb: &str, utterance: &str) -> Result<SkillOutcome>;
-    /// Runs a preset interaction (`say_hi`, `shake_hands`, …); `text` is the
-    /// whole action text, naming whom it is for.
-    fn interact(&mut self, preset: &str, text: &str) -> Result<SkillOutcome>;
-    /// Runs a manipulation command (`Pick up the cup`).
-    fn manipulate(&mut self, command: &str) -> Result<SkillOutcome>;
+    /// Says an utterance ([`Speech::verb`] is `ask`, `speak`, …).
+    fn speak(&mut self, speech: &Speech) -> Result<SkillOutcome>;
+    /// Runs a preset interaction ([`Interaction::preset`] is `say_hi`,
+    /// `shake_hands`, …; its text names whom it is for).
+    fn interact(&mut self, interaction: &Interaction) -> Result<SkillOutcome>;
+    /// Runs a manipulation command (`Pick up the cup`; [`Manipulation::verb`]
+    /// is the keyword-table verb it starts with).
+    fn manipulate(&mut self, manipulation: &Manipulation) -> Result<SkillOutcome>;
 }

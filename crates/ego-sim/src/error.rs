@@ -49,6 +49,12 @@ pub enum Error {
     /// Planner settings the executor rejects.
     #[error(transparent)]
     Planner(#[from] ego_runtime::Error),
+    /// A policy name the simulator does not know.
+    #[error("unknown policy `{0}` (expected oracle, stop, random, forward, replay:FILE or http)")]
+    UnknownPolicy(String),
+    /// A policy that could not be built (an unreadable replay file, a bad server URL).
+    #[error(transparent)]
+    Policy(#[from] ego_policy::Error),
     /// An episode whose data cannot be used (e.g. a reference NLA that does not parse).
     #[error("episode {id}: {message}")]
     Episode {

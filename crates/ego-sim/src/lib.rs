@@ -9,6 +9,10 @@
 //!   start and goal poses, instructions, reference NLAs and a [`SuccessRule`].
 //! - [`NavGrid`]: the occupancy grid; geodesic distance and A*.
 //! - [`Oracle`]: the privileged expert that emits the next actions from any state.
+//! - [`SimIo`]: the world as the agent's body, camera and skills; decisions run
+//!   through the runtime's executor ([`SimIo::execute`]), the same one a robot uses.
+//! - [`PolicySpec`]: the policies a simulated episode can run (the oracle and
+//!   the simulator's baselines, and every robot-usable policy).
 
 mod body;
 mod build;
@@ -21,10 +25,12 @@ mod grid;
 mod mesh;
 mod nla;
 mod oracle;
+mod policies;
 mod render;
 mod rng;
 mod rollout;
 mod scene;
+mod sim_io;
 mod suites;
 mod task;
 mod world;
@@ -39,13 +45,15 @@ pub use self::grid::{GRID_RESOLUTION, NavGrid, PathOptions};
 pub use self::mesh::{Mesh, Tri};
 pub use self::nla::{HANDSHAKE_RANGE, OPERATE_RANGE, REACH, TALK_RANGE};
 pub use self::oracle::{Oracle, OracleConfig};
+pub use self::policies::PolicySpec;
 pub use self::render::{Camera, Renderer, render_pose, save_png};
 pub use self::rng::Rng;
-pub use self::rollout::{Executed, Rollout, execute, rollout_oracle};
+pub use self::rollout::{Rollout, rollout_oracle};
 pub use self::scene::{
     Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, Object, Opening,
     Panel, Person, Posture, Region, SCENE_VERSION, Scene, Wall, object_size,
 };
+pub use self::sim_io::{SharedWorld, SimBody, SimCamera, SimIo, SimSkills, lock};
 pub use self::suites::{episodes, generate_episode};
 pub use self::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, Verdict};
 pub use self::world::{Collision, MAX_SEGMENT_S, StepOutcome, World, WorldOptions};

@@ -76,7 +76,7 @@ impl World {
                 "shake_hands" => self.address(&text, &text, EventKind::ShakeHands, HANDSHAKE_RANGE),
                 _ => self.address(&text, &text, EventKind::Gesture, TALK_RANGE),
             },
-            Action::Manipulation(_) => self.manipulate(&text, &lower),
+            Action::Manipulation(m) => self.manipulate(m.verb(), &text, &lower),
             Action::Motion(_) | Action::Stop => self.event(
                 &text,
                 EventKind::Other,
@@ -109,12 +109,16 @@ impl World {
         }
     }
 
-    fn manipulate(&mut self, text: &str, lower: &str) -> Event {
-        let starts = |p: &[&str]| p.iter().any(|k| lower.starts_with(k));
-        if starts(&["pick", "grab", "grasp", "take", "get "]) {
+    /// A manipulation by the keyword-table verb it starts with (typed by the
+    /// parser; see `default_keywords.toml` in `ego-action`).
+    fn manipulate(&mut self, verb: &str, text: &str, lower: &str) -> Event {
+        let starts = |p: &[&str]| p.contains(&verb);
+        if starts(&[
+            "pick up", "pick", "grab", "grasp", "take", "get", "fetch", "lift",
+        ]) {
             return self.pick(text);
         }
-        if starts(&["place", "put", "set down"]) {
+        if starts(&["place", "put", "set down", "release"]) {
             return self.place(text, lower);
         }
         if starts(&["drop"]) {
@@ -144,7 +148,7 @@ impl World {
         if starts(&["turn off", "switch off"]) {
             return self.operate(text, EventKind::SwitchOff);
         }
-        if starts(&["point"]) {
+        if starts(&["point", "point to", "point at"]) {
             let all = self.targets();
             return match self.resolve(text, &all) {
                 Some(t) if self.visible(self.target_point(t)) => {

@@ -222,6 +222,24 @@ pub struct Episode {
 }
 
 impl Episode {
+    /// The world settings of one run of this episode: the noise model seeded
+    /// by episode and run, so each run is an independent, reproducible draw
+    /// (the benchmark's run 1 and the data builders see the same world).
+    pub fn world_options(
+        &self,
+        run: usize,
+        noise: crate::body::NoiseMode,
+    ) -> crate::world::WorldOptions {
+        crate::world::WorldOptions {
+            noise,
+            seed: self
+                .seed
+                .wrapping_mul(1_000_003)
+                .wrapping_add(self.index as u64 * 7919 + run as u64),
+            ..crate::world::WorldOptions::default()
+        }
+    }
+
     /// A fresh world for this episode (held object applied).
     pub fn world(&self, options: crate::world::WorldOptions) -> crate::error::Result<World> {
         self.world_from(self.start, options)

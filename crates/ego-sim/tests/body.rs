@@ -4,9 +4,9 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use ego_runtime::{MotionMode, Planner, PlannerConfig, Segment};
+use ego_runtime::{Executor, ExecutorConfig, MotionMode, Planner, PlannerConfig, Segment};
 use ego_sim::{
-    BoxItem, NoiseMode, Pose, Renderer, Scene, Suite, Wall, World, WorldOptions, execute,
+    BoxItem, NoiseMode, Pose, Renderer, Scene, SimIo, Suite, Wall, World, WorldOptions,
     generate_episode,
 };
 use proptest::prelude::*;
@@ -24,8 +24,28 @@ fn run(text: &str, mode: MotionMode, factor: f64, start: Pose) -> World {
         ..PlannerConfig::default()
     })
     .unwrap();
-    execute(&mut w, &planner, &ego_action::parse(text).unwrap());
+    step_plan(&mut w, &planner, text);
     w
+}
+
+/// The world's kinematics on their own: the planner's exact segments stepped
+/// one after the other (the executor's ramps would blur the hand-computed poses).
+fn step_plan(w: &mut World, planner: &Planner, text: &str) {
+    for seg in planner.plan(&ego_action::parse(text).unwrap()) {
+        if w.step(&seg).collided {
+            break;
+        }
+    }
+}
+
+/// Executes one decision's text on `w` through the runtime's executor (budget,
+/// safety clamp, ramps, watchdog), as the agent would.
+fn decide(w: World, text: &str) -> World {
+    let mut io = SimIo::new(w);
+    let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
+    io.execute(&mut ex, &ego_action::parse(text).unwrap())
+        .unwrap();
+    io.into_world()
 }
 
 fn assert_pose(w: &World, x: f64, y: f64, yaw_deg: f64) {
@@ -306,11 +326,7 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
         WorldOptions::default(),
     )
     .unwrap();
-    execute(
-        &mut w,
-        &planner,
-        &ego_action::parse("Move forward 4.00 meters").unwrap(),
-    );
+    step_plan(&mut w, &planner, "Move forward 4.00 meters");
     assert_eq!(w.collision_count(), 1);
     assert!(w.pose().x < 5.0 - 0.1 - 0.25 + 1e-9);
 
@@ -320,10 +336,10 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
         WorldOptions::default(),
     )
     .unwrap();
-    execute(
+    step_plan(
         &mut w,
         &planner,
-        &ego_action::parse("Lower down 0.40 meters; Move forward 4.00 meters").unwrap(),
+        "Lower down 0.40 meters; Move forward 4.00 meters",
     );
     assert_eq!(w.collision_count(), 0);
     assert!((w.pose().x - 7.0).abs() < 1e-6);
@@ -334,11 +350,7 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
         ..Pose::new(5.0, 5.0, 0.0)
     };
     let mut w = World::new(bar_scene(), start, WorldOptions::default()).unwrap();
-    execute(
-        &mut w,
-        &planner,
-        &ego_action::parse("Rise up 0.40 meters").unwrap(),
-    );
+    step_plan(&mut w, &planner, "Rise up 0.40 meters");
     assert_eq!(w.collision_count(), 1);
     assert!(w.pose().height < -0.29, "height {}", w.pose().height);
 }
@@ -346,17 +358,16 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
 #[test]
 fn the_same_seed_gives_identical_frames_and_logs() {
     let e = generate_episode(Suite::Vln, 4, 2).unwrap();
-    let actions = ego_action::parse("Turn left 30.0 degrees; Move forward 0.80 meters; Say hi to the man; Left sidewalk 0.30 meters").unwrap();
-    let planner = Planner::new(PlannerConfig::default()).unwrap();
+    let actions = "Turn left 30.0 degrees; Move forward 0.80 meters; Say hi to the man; Left sidewalk 0.30 meters";
     let go = |seed: u64| {
-        let mut w = e
+        let w = e
             .world(WorldOptions {
                 noise: NoiseMode::Paper,
                 seed,
                 ..WorldOptions::default()
             })
             .unwrap();
-        execute(&mut w, &planner, &actions);
+        let mut w = decide(w, actions);
         let frame = w.render(&mut Renderer::new()).into_raw();
         (
             w.pose(),

@@ -2,8 +2,8 @@
 //! or why they failed; uses the hand-written scene `tests/data/room.json`.
 #![allow(missing_docs, clippy::unwrap_used)] // test helpers unwrap like the tests do
 
-use ego_runtime::{Planner, PlannerConfig};
-use ego_sim::{Event, EventKind, Pose, Renderer, Scene, World, WorldOptions, execute};
+use ego_runtime::{Executor, ExecutorConfig};
+use ego_sim::{Event, EventKind, Pose, Renderer, Scene, SimIo, World, WorldOptions};
 
 fn room() -> Scene {
     Scene::from_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/room.json"))
@@ -75,26 +75,20 @@ fn objects_on_the_floor_need_a_crouch() {
     let mut w = world_at(1.0, 2.55, 90.0, -60.0);
     let e = act(&mut w, "Pick up the toy");
     assert!(!e.ok && e.detail.contains("reachable height"), "{e:?}");
-    let planner = Planner::new(PlannerConfig::default()).unwrap();
-    execute(
-        &mut w,
-        &planner,
-        &ego_action::parse("Lower down 0.40 meters").unwrap(),
-    );
+    let mut w = decide(w, "Lower down 0.40 meters");
     let e = act(&mut w, "Pick up the toy");
     assert!(e.ok, "{e:?}");
 }
 
 #[test]
 fn a_closed_door_blocks_until_opened() {
-    let planner = Planner::new(PlannerConfig::default()).unwrap();
-    let walk = ego_action::parse("Move forward 2.00 meters").unwrap();
-    let mut w = world_at(4.0, 2.95, 0.0, 0.0);
-    execute(&mut w, &planner, &walk);
+    let walk = "Move forward 2.00 meters";
+    let w = world_at(4.0, 2.95, 0.0, 0.0);
+    let mut w = decide(w, walk);
     assert_eq!(w.collision_count(), 1, "the closed door stops the body");
     let e = act(&mut w, "Open the door");
     assert!(e.ok && e.target.as_deref() == Some("office door"), "{e:?}");
-    execute(&mut w, &planner, &walk);
+    let w = decide(w, walk);
     assert_eq!(w.collision_count(), 1);
     assert!(w.pose().x > 6.0, "walked through: {:?}", w.pose());
     assert!(w.scene().regions[1].contains(w.pose().x, w.pose().y));
@@ -161,4 +155,14 @@ fn speech_and_gestures_are_directed_at_a_person() {
     let e = act(&mut w, "Shake hands with the woman");
     assert!(!e.ok && e.detail.contains("too far"), "{e:?}");
     assert_eq!(w.events().len(), 1, "every NLA is recorded");
+}
+
+/// Executes one decision's text on `w` through the runtime's executor (budget,
+/// safety clamp, ramps, watchdog), as the agent would.
+fn decide(w: World, text: &str) -> World {
+    let mut io = SimIo::new(w);
+    let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
+    io.execute(&mut ex, &ego_action::parse(text).unwrap())
+        .unwrap();
+    io.into_world()
 }

@@ -94,13 +94,14 @@ fn oracle_recovers_from_perturbed_starts() {
 fn oracle_recovers_mid_episode_after_a_detour() {
     // Take the oracle off its path with a few arbitrary moves, then let it finish.
     let e = generate_episode(Suite::Vln, 3, 1).unwrap();
-    let mut w = e.world(WorldOptions::default()).unwrap();
-    let planner = ego_runtime::Planner::new(ego_runtime::PlannerConfig::default()).unwrap();
+    let mut io = ego_sim::SimIo::new(e.world(WorldOptions::default()).unwrap());
+    let mut ex = ego_runtime::Executor::new(ego_runtime::ExecutorConfig::default()).unwrap();
     let detour = ego_action::parse(
         "Turn left 120.0 degrees; Move forward 1.00 meters; Turn right 45.0 degrees",
     )
     .unwrap();
-    ego_sim::execute(&mut w, &planner, &detour);
+    io.execute(&mut ex, &detour).unwrap();
+    let w = io.into_world();
     let r = rollout_oracle(
         &e,
         Some(w.pose()),

@@ -3,8 +3,8 @@
 #![allow(missing_docs, clippy::unwrap_used)] // test helpers unwrap like the tests do
 
 use ego_action::{Action, Axis, Motion};
-use ego_runtime::{Planner, PlannerConfig};
-use ego_sim::{Rng, Suite, WorldOptions, episodes, execute};
+use ego_runtime::{Executor, ExecutorConfig};
+use ego_sim::{Rng, SimIo, Suite, WorldOptions, episodes, lock};
 
 const N: usize = 20;
 
@@ -21,12 +21,12 @@ fn stopping_at_once_fails_every_suite() {
 
 #[test]
 fn random_motions_rarely_succeed() {
-    let planner = Planner::new(PlannerConfig::default()).unwrap();
+    let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
     let mut rng = Rng::new(99);
     for suite in Suite::ALL {
         let mut ok = 0;
         for e in episodes(suite, 9, N).unwrap() {
-            let mut w = e.world(WorldOptions::default()).unwrap();
+            let mut io = SimIo::new(e.world(WorldOptions::default()).unwrap());
             for _ in 0..20 {
                 let axis = *rng.pick(&Axis::ALL);
                 let amount = if axis.is_angular() {
@@ -38,9 +38,9 @@ fn random_motions_rarely_succeed() {
                     .map(Action::Motion)
                     .into_iter()
                     .collect();
-                execute(&mut w, &planner, &a);
+                io.execute(&mut ex, &a).unwrap();
             }
-            if e.rule.check(&w, true).success {
+            if e.rule.check(&lock(&io.world), true).success {
                 ok += 1;
             }
         }
@@ -50,13 +50,14 @@ fn random_motions_rarely_succeed() {
 
 #[test]
 fn always_moving_forward_five_meters_collides_in_traversal() {
-    let planner = Planner::new(PlannerConfig::default()).unwrap();
+    let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
     let forward = ego_action::parse("Move forward 5.00 meters").unwrap();
     for e in episodes(Suite::Traverse, 9, N).unwrap() {
-        let mut w = e.world(WorldOptions::default()).unwrap();
+        let mut io = SimIo::new(e.world(WorldOptions::default()).unwrap());
         for _ in 0..10 {
-            execute(&mut w, &planner, &forward);
+            io.execute(&mut ex, &forward).unwrap();
         }
+        let w = io.into_world();
         assert!(
             w.collision_count() > 0,
             "{} walked 50 m without a collision",

@@ -39,7 +39,7 @@ pub struct DaggerArgs {
     sim: SimArgs,
 }
 
-fn run(args: &SimArgs, policy: ego_eval::PolicySpec, decide_timeout: f64) -> anyhow::Result<()> {
+fn run(args: &SimArgs, policy: ego_sim::PolicySpec, decide_timeout: f64) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
     let config = SimConfig {
         suites: parse_suites(&args.suite)?,
@@ -58,7 +58,7 @@ fn run(args: &SimArgs, policy: ego_eval::PolicySpec, decide_timeout: f64) -> any
 
 impl SimArgs {
     pub fn run(self) -> anyhow::Result<()> {
-        run(&self, ego_eval::PolicySpec::Oracle, 30.0)
+        run(&self, ego_sim::PolicySpec::Oracle, 30.0)
     }
 }
 

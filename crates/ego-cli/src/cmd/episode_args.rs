@@ -1,15 +1,14 @@
 //! Options shared by `egoactor run` and `egoactor bench`: the policy and the
 //! agent/executor settings.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
-use ego_eval::{PolicySpec, SharedPolicy};
-use ego_policy::HttpConfig;
+use ego_policy::{ConstantPolicy, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SharedPolicy};
 use ego_qwen3vl::{GenerateOptions, NativePolicy};
 use ego_runtime::{AgentConfig, DecisionBudget, MotionMode};
-use ego_sim::NoiseMode;
+use ego_sim::{NoiseMode, PolicySpec};
 
 use super::bounds::in_range;
 
@@ -52,43 +51,69 @@ pub struct PolicyArgs {
 }
 
 impl PolicyArgs {
+    /// The policy of a simulated episode or benchmark.
     pub fn spec(&self) -> anyhow::Result<PolicySpec> {
-        if self.policy == "http" {
-            let endpoint = self
-                .endpoint
-                .clone()
-                .context("--policy http needs --endpoint URL")?;
-            let model = self
-                .model
-                .clone()
-                .context("--policy http needs --model NAME")?;
-            let mut c = HttpConfig::new(endpoint, model);
-            c.api_key_env.clone_from(&self.api_key_env);
-            c.temperature = self.temperature;
-            // In range: clap checked 0.05..=86400 s.
-            c.timeout = Duration::from_secs_f64(self.decide_timeout.max(0.1));
-            return Ok(PolicySpec::Http(c));
-        }
-        if self.policy == "native" {
-            let dir = self
-                .model_dir
-                .as_deref()
-                .context("--policy native needs --model-dir DIR")?;
-            let engine = super::generate::load(dir, self.lora.as_deref(), self.cpu)?;
-            let options = GenerateOptions {
-                temperature: self.temperature,
-                max_new_tokens: self.max_new_tokens as usize,
-                ..GenerateOptions::default()
-            };
-            let policy = NativePolicy::new(engine, options);
-            let name = format!("native:{}", dir.display());
-            return Ok(PolicySpec::Shared(SharedPolicy::new(
-                name,
-                self.temperature > 0.0,
-                Box::new(policy),
-            )));
-        }
-        Ok(PolicySpec::parse_simple(&self.policy)?)
+        Ok(match self.policy.as_str() {
+            "http" => PolicySpec::Http(self.http_config()?),
+            "native" => PolicySpec::Shared(self.native()?),
+            other => PolicySpec::parse_simple(other)?,
+        })
+    }
+
+    /// The policy of a robot episode: one that needs no simulator (http,
+    /// native, replay:FILE or stop), built without the benchmark.
+    pub fn robot_policy(&self) -> anyhow::Result<Box<dyn Policy + Send>> {
+        Ok(match self.policy.as_str() {
+            "http" => Box::new(HttpPolicy::new(self.http_config()?)?),
+            // The native engine in this process (a GPU build on the robot's computer).
+            "native" => Box::new(self.native()?),
+            "stop" => Box::new(ConstantPolicy::stop()),
+            other => match other.strip_prefix("replay:") {
+                Some(path) if !path.is_empty() => {
+                    Box::new(ScriptedPolicy::from_file(Path::new(path))?)
+                }
+                _ => anyhow::bail!(
+                    "--policy {other} needs the simulator; on a robot use http, native, replay:FILE or stop"
+                ),
+            },
+        })
+    }
+
+    fn http_config(&self) -> anyhow::Result<HttpConfig> {
+        let endpoint = self
+            .endpoint
+            .clone()
+            .context("--policy http needs --endpoint URL")?;
+        let model = self
+            .model
+            .clone()
+            .context("--policy http needs --model NAME")?;
+        let mut c = HttpConfig::new(endpoint, model);
+        c.api_key_env.clone_from(&self.api_key_env);
+        c.temperature = self.temperature;
+        // In range: clap checked 0.05..=86400 s.
+        c.timeout = Duration::from_secs_f64(self.decide_timeout.max(0.1));
+        Ok(c)
+    }
+
+    fn native(&self) -> anyhow::Result<SharedPolicy> {
+        let dir = self
+            .model_dir
+            .as_deref()
+            .context("--policy native needs --model-dir DIR")?;
+        let engine = super::generate::load(dir, self.lora.as_deref(), self.cpu)?;
+        let options = GenerateOptions {
+            temperature: self.temperature,
+            max_new_tokens: self.max_new_tokens as usize,
+            ..GenerateOptions::default()
+        };
+        let policy = NativePolicy::new(engine, options);
+        let name = format!("native:{}", dir.display());
+        Ok(SharedPolicy::new(
+            name,
+            self.temperature > 0.0,
+            Box::new(policy),
+        ))
     }
 }
 

@@ -11,7 +11,6 @@ use ego_g1::{
     G1Skills, Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, ManualClock, Mute,
     NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock, VoiceService, g1_executor_config,
 };
-use ego_policy::{HttpPolicy, Policy, ScriptedPolicy};
 use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
 
 use super::bounds::in_range;
@@ -243,7 +242,7 @@ impl RobotArgs {
             !policy.policy.is_empty(),
             "a robot episode needs --policy (http, native, replay:FILE or stop)"
         );
-        let decider = robot_policy(policy)?;
+        let decider = policy.robot_policy()?;
         let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
         let network = DdsNetwork {
             domain: self.domain,
@@ -362,34 +361,6 @@ fn print_step(s: &ego_runtime::StepRecord) {
             ego_action::escape_controls(&e.outcome.reason)
         );
     }
-}
-
-/// The policies a robot episode can use: a server (http), the native engine, a replay, or stop.
-fn robot_policy(policy: &PolicyArgs) -> anyhow::Result<Box<dyn Policy + Send>> {
-    Ok(match policy.spec()? {
-        ego_eval::PolicySpec::Http(c) => Box::new(HttpPolicy::new(c)?),
-        ego_eval::PolicySpec::Stop => Box::new(ScriptedPolicy::new("stop", ["Stop and no action"])),
-        ego_eval::PolicySpec::Replay(path) => {
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            let lines: Vec<String> = text
-                .lines()
-                .map(str::trim)
-                .filter(|l| !l.is_empty())
-                .map(str::to_string)
-                .collect();
-            Box::new(ScriptedPolicy::new(
-                format!("replay:{}", path.display()),
-                lines,
-            ))
-        }
-        // The native engine in this process (a GPU build on the robot's computer).
-        ego_eval::PolicySpec::Shared(p) => Box::new(p),
-        other => bail!(
-            "--policy {} needs the simulator; on a robot use http, native, replay:FILE or stop",
-            other.name()
-        ),
-    })
 }
 
 fn open_camera(

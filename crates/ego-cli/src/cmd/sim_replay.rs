@@ -3,13 +3,18 @@
 use std::io::Write;
 
 use anyhow::Context;
-use ego_runtime::{MotionMode, Planner, PlannerConfig};
-use ego_sim::{NoiseMode, World, WorldOptions, execute};
+use ego_runtime::{Executor, ExecutorConfig, MotionMode, PlannerConfig, StopCause};
+use ego_sim::{NoiseMode, SimIo, World, WorldOptions, lock};
 
+use super::bounds::in_range;
 use crate::ExitError;
 
-/// Plans and executes the actions from a start pose (stopping at `Stop and no
-/// action`) and prints `{"x","y","yaw_deg","pitch_deg","height","collisions","events":[...]}`.
+/// Executes the actions from a start pose through the runtime's executor
+/// (safety clamp, ramps, watchdog; stopping at `Stop and no action`): each run
+/// of motions is one decision (up to 64 under the largest decision budget, so
+/// a turn and a move still merge), each NLA one of its own (so a collision
+/// drops the rest of its motions, not the NLAs after it). Prints
+/// `{"x","y","yaw_deg","pitch_deg","height","collisions","stopped","time","events":[...]}`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Scene JSON file, or `gen:SUITE:SEED[:INDEX]` (the episode's held object applies).
@@ -25,7 +30,7 @@ pub struct Args {
     #[arg(long, default_value = "merged", value_name = "merged|sequential")]
     motion: String,
     /// Factor applied to forward distances.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = in_range(0.1, 3.0))]
     forward_factor: f64,
     /// Actuation noise.
     #[arg(long, default_value = "off", value_name = "off|paper")]
@@ -51,11 +56,21 @@ impl Args {
         };
         let mode: MotionMode = self.motion.parse()?;
         let noise: NoiseMode = self.noise.parse()?;
-        let planner = Planner::new(PlannerConfig {
-            mode,
-            forward_factor: self.forward_factor,
-            ..PlannerConfig::default()
-        })?;
+        let mut config = ExecutorConfig {
+            planner: PlannerConfig {
+                mode,
+                forward_factor: self.forward_factor,
+                ..PlannerConfig::default()
+            },
+            // A replay is a logged sequence of many decisions, not one answer.
+            final_nla_stops: false,
+            ..ExecutorConfig::default()
+        };
+        config.budget.max_actions = 64;
+        config.budget.max_meters = 50.0;
+        config.budget.max_degrees = 3600.0;
+        config.budget.max_seconds = 600.0;
+        let mut executor = Executor::new(config)?;
         let mut options = WorldOptions {
             noise,
             seed: self.seed,
@@ -66,11 +81,23 @@ impl Args {
             code: 2,
             message: e.to_string(),
         })?;
-        let mut world = match &episode {
+        let world = match &episode {
             Some(e) => e.world_from(start, options)?,
             None => World::new(scene, start, options)?,
         };
-        let done = execute(&mut world, &planner, &actions);
+        let mut io = SimIo::new(world);
+        let mut stopped = false;
+        for decision in replay_decisions(&actions, config.budget.max_actions) {
+            let report = io.execute(&mut executor, decision)?;
+            if let Some(t) = &report.truncation {
+                eprintln!("replay {t}");
+            }
+            if report.ending == Some(StopCause::PolicyStop) {
+                stopped = true;
+                break;
+            }
+        }
+        let world = lock(&io.world);
         let p = world.pose();
         let out = serde_json::json!({
             "x": p.x,
@@ -79,7 +106,7 @@ impl Args {
             "pitch_deg": p.pitch.to_degrees(),
             "height": p.height,
             "collisions": world.collision_count(),
-            "stopped": done.stopped,
+            "stopped": stopped,
             "time": world.time(),
             "events": world.events(),
         });
@@ -114,4 +141,20 @@ impl Args {
         }
         Ok(())
     }
+}
+
+/// The replayed actions as decisions: runs of at most `max` motions, and each
+/// natural language action (or stop) alone.
+fn replay_decisions(actions: &[ego_action::Action], max: usize) -> Vec<&[ego_action::Action]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for (i, a) in actions.iter().enumerate() {
+        if a.is_nla() {
+            out.extend(actions[start..i].chunks(max));
+            out.push(&actions[i..=i]);
+            start = i + 1;
+        }
+    }
+    out.extend(actions[start..].chunks(max));
+    out
 }

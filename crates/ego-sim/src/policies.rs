@@ -1,17 +1,21 @@
-//! The policies the benchmark runs: `oracle`, `stop`, `random`, `forward`,
-//! `replay:FILE` and `http` (any OpenAI-compatible server).
+//! The policies a simulated episode can run: the simulator's own (`oracle`,
+//! which reads the world, `random` and `forward`) and every robot-usable one
+//! of `ego-policy` (`stop`, `replay:FILE`, `http`, one shared in-process model).
 
 use std::fmt::Write;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use ego_context::Sample;
-use ego_policy::{Decision, HttpConfig, HttpPolicy, Policy, ScriptedPolicy};
-use ego_sim::{Episode, Oracle, OracleConfig, Rng};
+use ego_policy::{
+    ConstantPolicy, Decision, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SharedPolicy,
+};
 
 use crate::error::{Error, Result};
+use crate::oracle::{Oracle, OracleConfig};
+use crate::rng::Rng;
 use crate::sim_io::{SharedWorld, lock};
+use crate::task::Episode;
 
 /// Which policy to run, as named on the command line.
 #[derive(Debug, Clone)]
@@ -33,51 +37,6 @@ pub enum PolicySpec {
     Shared(SharedPolicy),
 }
 
-/// A policy behind a lock, so one loaded model serves every episode.
-#[derive(Clone)]
-pub struct SharedPolicy {
-    name: String,
-    stochastic: bool,
-    inner: Arc<Mutex<Box<dyn Policy + Send>>>,
-}
-
-impl std::fmt::Debug for SharedPolicy {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SharedPolicy")
-            .field("name", &self.name)
-            .field("stochastic", &self.stochastic)
-            .finish_non_exhaustive()
-    }
-}
-
-impl SharedPolicy {
-    /// Shares `policy` under `name`; `stochastic` when it samples.
-    pub fn new(
-        name: impl Into<String>,
-        stochastic: bool,
-        policy: Box<dyn Policy + Send>,
-    ) -> SharedPolicy {
-        SharedPolicy {
-            name: name.into(),
-            stochastic,
-            inner: Arc::new(Mutex::new(policy)),
-        }
-    }
-}
-
-impl Policy for SharedPolicy {
-    fn model(&self) -> &str {
-        &self.name
-    }
-
-    fn decide(&mut self, sample: &Sample) -> ego_policy::Result<Decision> {
-        self.inner
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .decide(sample)
-    }
-}
-
 impl PolicySpec {
     /// The name used in reports.
     pub fn name(&self) -> String {
@@ -88,7 +47,7 @@ impl PolicySpec {
             PolicySpec::Forward => "forward".into(),
             PolicySpec::Replay(p) => format!("replay:{}", p.display()),
             PolicySpec::Http(c) => format!("http:{}", c.model),
-            PolicySpec::Shared(p) => p.name.clone(),
+            PolicySpec::Shared(p) => p.model().to_string(),
         }
     }
 
@@ -96,7 +55,7 @@ impl PolicySpec {
     pub fn is_stochastic(&self) -> bool {
         match self {
             PolicySpec::Random | PolicySpec::Http(_) => true,
-            PolicySpec::Shared(p) => p.stochastic,
+            PolicySpec::Shared(p) => p.is_stochastic(),
             _ => false,
         }
     }
@@ -129,32 +88,14 @@ impl PolicySpec {
                 oracle: Oracle::new(episode, OracleConfig::default())?,
                 world: world.clone(),
             }),
-            PolicySpec::Stop => Box::new(Constant {
-                name: "stop",
-                text: "Stop and no action",
-            }),
-            PolicySpec::Forward => Box::new(Constant {
-                name: "forward",
-                text: "Move forward 5.00 meters",
-            }),
+            PolicySpec::Stop => Box::new(ConstantPolicy::stop()),
+            PolicySpec::Forward => {
+                Box::new(ConstantPolicy::new("forward", "Move forward 5.00 meters"))
+            }
             PolicySpec::Random => Box::new(RandomPolicy {
                 rng: Rng::derive(seed, &episode.id, 0),
             }),
-            PolicySpec::Replay(path) => {
-                let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-                    path: path.clone(),
-                    source,
-                })?;
-                let lines = text
-                    .lines()
-                    .map(str::trim)
-                    .filter(|l| !l.is_empty())
-                    .map(str::to_string);
-                Box::new(ScriptedPolicy::new(
-                    format!("replay:{}", path.display()),
-                    lines.collect::<Vec<_>>(),
-                ))
-            }
+            PolicySpec::Replay(path) => Box::new(ScriptedPolicy::from_file(path)?),
             PolicySpec::Http(config) => Box::new(HttpPolicy::new(config.clone())?),
             PolicySpec::Shared(p) => Box::new(p.clone()),
         })
@@ -180,28 +121,6 @@ impl Policy for OraclePolicy {
             text,
             Duration::ZERO,
             t.elapsed(),
-            1,
-        ))
-    }
-}
-
-/// A policy that always says the same thing.
-struct Constant {
-    name: &'static str,
-    text: &'static str,
-}
-
-impl Policy for Constant {
-    fn model(&self) -> &str {
-        self.name
-    }
-
-    fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
-        Ok(Decision::from_text(
-            self.name,
-            self.text,
-            Duration::ZERO,
-            Duration::ZERO,
             1,
         ))
     }

@@ -1,14 +1,20 @@
 //! The simulator behind the runtime's traits: one world shared by the body,
-//! the camera, the skills and (for the oracle) the policy.
+//! the camera, the skills and (for the oracle) the policy. [`SimIo`] gives the
+//! agent all three for a world; [`SimIo::execute`] runs one decision through
+//! the runtime's executor, safety layer and watchdog — the one motion model
+//! the benchmark, the data builders, `sim replay` and the oracle's tests share.
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
-use ego_action::parse;
+use ego_action::{Action, Interaction, Manipulation, Speech};
 use ego_runtime::{
-    Body, Camera, CommandOutcome, Frame, Odometry, Segment, SkillOutcome, Skills, StopCause,
-    StopHandle,
+    AgentIo, Body, Camera, CommandOutcome, Drive, ExecutionReport, Executor, Frame, Odometry,
+    Segment, SkillOutcome, Skills, StopCause, StopHandle,
 };
-use ego_sim::{Event, Renderer, World};
+
+use crate::event::Event;
+use crate::render::Renderer;
+use crate::world::World;
 
 /// A world shared between the parts that drive and watch it.
 pub type SharedWorld = Arc<Mutex<World>>;
@@ -16,6 +22,78 @@ pub type SharedWorld = Arc<Mutex<World>>;
 /// Locks a shared world (a poisoned lock still holds a usable world).
 pub fn lock(world: &SharedWorld) -> MutexGuard<'_, World> {
     world.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The body, camera and skills of one world.
+pub struct SimIo {
+    /// The world they share.
+    pub world: SharedWorld,
+    /// The body.
+    pub body: SimBody,
+    /// The head camera.
+    pub camera: SimCamera,
+    /// The skills.
+    pub skills: SimSkills,
+}
+
+impl SimIo {
+    /// The agent's parts for `world`.
+    pub fn new(world: World) -> SimIo {
+        SimIo::shared(Arc::new(Mutex::new(world)))
+    }
+
+    /// The agent's parts for a world that others (the oracle) also read.
+    pub fn shared(world: SharedWorld) -> SimIo {
+        SimIo {
+            body: SimBody::new(world.clone()),
+            camera: SimCamera::new(world.clone()),
+            skills: SimSkills::new(world.clone()),
+            world,
+        }
+    }
+
+    /// The three as the agent loop takes them.
+    pub fn agent_io(&mut self) -> AgentIo<'_> {
+        AgentIo {
+            body: &mut self.body,
+            camera: &mut self.camera,
+            skills: &mut self.skills,
+        }
+    }
+
+    /// Executes one decision's actions on this world with `executor` (its
+    /// budget, safety limits, ramps and watchdog), as the agent would.
+    pub fn execute(
+        &mut self,
+        executor: &mut Executor,
+        actions: &[Action],
+    ) -> ego_runtime::Result<ExecutionReport> {
+        let watchdog = executor.watchdog(self.body.stop_handle());
+        executor.execute(
+            actions,
+            &mut Drive {
+                body: &mut self.body,
+                skills: &mut self.skills,
+                watchdog: &watchdog,
+            },
+        )
+    }
+
+    /// The world, unshared again once the other holders are gone (a clone
+    /// of it otherwise).
+    pub fn into_world(self) -> World {
+        let SimIo {
+            world,
+            body,
+            camera,
+            skills,
+        } = self;
+        drop((body, camera, skills));
+        match Arc::try_unwrap(world) {
+            Ok(m) => m.into_inner().unwrap_or_else(PoisonError::into_inner),
+            Err(shared) => lock(&shared).clone(),
+        }
+    }
 }
 
 /// The simulated body.
@@ -125,7 +203,7 @@ impl Camera for SimCamera {
     }
 }
 
-/// The simulated skills: each NLA acts on the world and records an event.
+/// The simulated skills: each typed NLA acts on the world and records an event.
 pub struct SimSkills {
     world: SharedWorld,
 }
@@ -136,14 +214,8 @@ impl SimSkills {
         SimSkills { world }
     }
 
-    fn act(&mut self, text: &str) -> SkillOutcome {
-        let Some(action) = parse(text)
-            .ok()
-            .and_then(|mut a| if a.len() == 1 { a.pop() } else { None })
-        else {
-            return SkillOutcome::failed(format!("`{text}` is not one natural language action"));
-        };
-        let ev: Event = lock(&self.world).act(&action);
+    fn act(&mut self, action: &Action) -> SkillOutcome {
+        let ev: Event = lock(&self.world).act(action);
         let target = ev
             .target
             .as_deref()
@@ -159,23 +231,15 @@ impl SimSkills {
 }
 
 impl Skills for SimSkills {
-    fn speak(&mut self, verb: &str, utterance: &str) -> ego_runtime::Result<SkillOutcome> {
-        let text = format!("{} \"{}\"", capitalize(verb), utterance.replace('"', "'"));
-        Ok(self.act(&text))
+    fn speak(&mut self, speech: &Speech) -> ego_runtime::Result<SkillOutcome> {
+        Ok(self.act(&Action::Speech(speech.clone())))
     }
 
-    fn interact(&mut self, _preset: &str, text: &str) -> ego_runtime::Result<SkillOutcome> {
-        Ok(self.act(text))
+    fn interact(&mut self, interaction: &Interaction) -> ego_runtime::Result<SkillOutcome> {
+        Ok(self.act(&Action::Interaction(interaction.clone())))
     }
 
-    fn manipulate(&mut self, command: &str) -> ego_runtime::Result<SkillOutcome> {
-        Ok(self.act(command))
+    fn manipulate(&mut self, manipulation: &Manipulation) -> ego_runtime::Result<SkillOutcome> {
+        Ok(self.act(&Action::Manipulation(manipulation.clone())))
     }
-}
-
-fn capitalize(s: &str) -> String {
-    let mut c = s.chars();
-    c.next()
-        .map(|f| f.to_uppercase().chain(c).collect())
-        .unwrap_or_default()
 }
