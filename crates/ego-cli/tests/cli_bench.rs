@@ -62,10 +62,91 @@ fn bench_writes_the_report_files() {
         "pose_after",
         "collisions",
         "events",
-        "timings",
     ] {
         assert!(first.get(key).is_some(), "{key}");
     }
+    // Wall-clock timings have their own file (issue 15: steps.jsonl is reproducible).
+    assert!(first.get("timings").is_none());
+    let timings = std::fs::read_to_string(ep.join("timings.jsonl")).unwrap();
+    let t: serde_json::Value = serde_json::from_str(timings.lines().next().unwrap()).unwrap();
+    assert_eq!(t["step"], 0);
+    assert!(t["timings"]["decide_ms"].is_number(), "{t}");
+    assert_eq!(timings.lines().count(), steps.lines().count());
+}
+
+/// `report.json` without its wall-clock fields (`*_ms*`).
+fn without_timings(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(o) => {
+            o.retain(|k, _| !k.contains("_ms"));
+            o.values_mut().for_each(without_timings);
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(without_timings),
+        _ => {}
+    }
+}
+
+#[test]
+fn two_benchmarks_with_one_seed_write_identical_records() {
+    let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    for (policy, runs) in [("oracle", "1"), ("random", "2")] {
+        for d in &dirs {
+            let o = egoactor(&[
+                "bench",
+                "--suite",
+                "hri-single,traverse",
+                "--policy",
+                policy,
+                "--episodes",
+                "2",
+                "--runs",
+                runs,
+                "--max-steps",
+                "6",
+                "--noise",
+                "paper",
+                "--seed",
+                "5",
+                "--out",
+                d.path().to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{}", text(&o.stderr));
+        }
+        let episodes = dirs[0].path().join("episodes");
+        let mut compared = 0;
+        for e in std::fs::read_dir(&episodes).unwrap() {
+            let id = e.unwrap().file_name();
+            for f in ["steps.jsonl", "episode.json"] {
+                let a = std::fs::read(episodes.join(&id).join(f)).unwrap();
+                let b = std::fs::read(dirs[1].path().join("episodes").join(&id).join(f)).unwrap();
+                assert!(
+                    a == b,
+                    "{policy}: {id:?}/{f} differs between two runs of one seed"
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared >= 8, "{compared}");
+        let report = |d: &tempfile::TempDir| {
+            let mut v: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(d.path().join("report.json")).unwrap(),
+            )
+            .unwrap();
+            without_timings(&mut v);
+            v
+        };
+        assert_eq!(report(&dirs[0]), report(&dirs[1]), "{policy}");
+    }
+    // The random policy's two runs of one episode are different draws.
+    let ep = |run: u32| {
+        std::fs::read_to_string(
+            dirs[0]
+                .path()
+                .join(format!("episodes/traverse-5-0-run{run}/steps.jsonl")),
+        )
+        .unwrap()
+    };
+    assert_ne!(ep(1), ep(2), "runs of a stochastic policy differ");
 }
 
 #[test]

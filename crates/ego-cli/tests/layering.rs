@@ -3,7 +3,7 @@
 //! tiers; crates of one tier never depend on each other. The tiers, lowest
 //! first, as the README's Layout section draws them:
 //!
-//! 0. `ego-action` — the action language
+//! 0. `ego-action`, `ego-rng` — the action language · seeded randomness
 //! 1. `ego-context` — memory, sample, prompt
 //! 2. `ego-policy` — the Policy trait and the robot-usable policies
 //! 3. `ego-qwen3vl` — native inference (a Policy)
@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 use std::process::Command;
 
 const TIERS: &[&[&str]] = &[
-    &["ego-action"],
+    &["ego-action", "ego-rng"],
     &["ego-context"],
     &["ego-policy"],
     &["ego-qwen3vl"],

@@ -16,15 +16,19 @@ pub struct ChatOptions {
     pub temperature: f64,
     /// Largest number of tokens to generate; action outputs are short.
     pub max_tokens: u32,
+    /// The sampling seed (OpenAI's `seed`; vLLM, llama.cpp server and
+    /// `egoactor serve` honour it); `None` leaves it to the server.
+    pub seed: Option<u64>,
 }
 
 impl ChatOptions {
-    /// Options for `model` with temperature 0.2 and 128 tokens.
+    /// Options for `model` with temperature 0.2, 128 tokens and no seed.
     pub fn new(model: impl Into<String>) -> Self {
         Self {
             model: model.into(),
             temperature: 0.2,
             max_tokens: 128,
+            seed: None,
         }
     }
 }
@@ -42,6 +46,9 @@ pub struct ChatRequest {
     pub temperature: f64,
     /// Token budget of the answer.
     pub max_tokens: u32,
+    /// The sampling seed, when the client sets one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
 }
 
 impl ChatRequest {

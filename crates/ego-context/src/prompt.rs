@@ -269,6 +269,7 @@ impl Prompt {
             }],
             temperature: chat.temperature,
             max_tokens: chat.max_tokens,
+            seed: chat.seed,
         })
     }
 }

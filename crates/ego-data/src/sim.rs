@@ -85,6 +85,12 @@ impl Policy for Labelling {
         self.drive.as_ref().map_or("oracle", |p| p.model())
     }
 
+    fn begin_episode(&mut self, seed: u64) {
+        if let Some(p) = &mut self.drive {
+            p.begin_episode(seed);
+        }
+    }
+
     fn decide(&mut self, sample: &Sample) -> ego_policy::Result<Decision> {
         let label = ego_action::print(&self.oracle.next_actions(&lock(&self.world)));
         (self.visits.lock().unwrap_or_else(PoisonError::into_inner)).push(Visit {
@@ -121,9 +127,11 @@ pub fn sim_unit(config: &SimConfig, episode: &Episode, cx: &mut UnitContext<'_>)
     // Run 1 of the benchmark: the same world the bench's first run sees.
     let options = episode.world_options(1, config.noise);
     let mut io = SimIo::new(episode.world(options)?);
+    // The benchmark's seed for run 1 of this episode.
+    let seed = ego_rng::derive_seed(config.seed, &episode.id, 1);
     let drive = match config.policy {
         PolicySpec::Oracle => None,
-        ref spec => Some(spec.build(episode, &io.world, config.seed.wrapping_add(1))?),
+        ref spec => Some(spec.build(episode, &io.world, seed)?),
     };
     let visits = Arc::new(Mutex::new(Vec::new()));
     let policy = Labelling {
@@ -132,9 +140,10 @@ pub fn sim_unit(config: &SimConfig, episode: &Episode, cx: &mut UnitContext<'_>)
         world: io.world.clone(),
         visits: visits.clone(),
     };
-    let mut agent =
-        Agent::new(config.agent, Box::new(policy))?.with_image_options(cx.options().clone());
-    let record = agent.run(&episode.instruction, &mut io.agent_io(), &mut |_| {});
+    let mut agent = Agent::new(config.agent, Box::new(policy))?
+        .with_clock(io.clock())
+        .with_image_options(cx.options().clone());
+    let record = agent.run(&episode.instruction, seed, &mut io.agent_io(), &mut |_| {});
     drop(agent);
     let visits = std::mem::take(&mut *visits.lock().unwrap_or_else(PoisonError::into_inner));
     let model = config.policy.name();

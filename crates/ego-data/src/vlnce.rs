@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use ego_action::{Axis, MotionDelta, STOP_TEXT, Thresholds};
 use ego_context::{HistoryEntry, ImageOptions, RecentEntry, Sample, select_frames};
-use ego_sim::Rng;
+use ego_rng::Rng;
 use serde::Deserialize;
 
 use crate::dataset::{BuildSpec, Progress, UnitContext, build};

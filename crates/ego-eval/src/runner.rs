@@ -107,13 +107,13 @@ pub fn run_episode_with(
 ) -> Result<EpisodeResult> {
     let options = episode.world_options(run, config.noise);
     let mut io = SimIo::new(episode.world(options)?);
-    let policy = config
-        .policy
-        .build(episode, &io.world, config.seed.wrapping_add(run as u64))?;
-    let mut agent = Agent::new(config.agent, policy)?;
+    // Each run of each episode has its own seed; a rerun repeats it.
+    let seed = ego_rng::derive_seed(config.seed, &episode.id, run as u64);
+    let policy = config.policy.build(episode, &io.world, seed)?;
+    let mut agent = Agent::new(config.agent, policy)?.with_clock(io.clock());
     io.camera.keep = config.save_frames;
     let start = episode.start;
-    let record = agent.run(&episode.instruction, &mut io.agent_io(), on_step);
+    let record = agent.run(&episode.instruction, seed, &mut io.agent_io(), on_step);
     let frames = std::mem::take(&mut io.camera.frames);
     let mut w = lock(&io.world);
     let pose = w.pose();
@@ -203,29 +203,46 @@ pub fn run_all(
     }
 }
 
-/// Writes `steps.jsonl` of one result under `dir/episodes/<id>/`.
+/// Writes one result under `dir/episodes/<id>/`: `steps.jsonl` (every step
+/// without its wall-clock timings), `timings.jsonl` (`{"step", "timings"}`
+/// per step), `episode.json`, `map.png` and the saved frames.
 pub fn write_steps(dir: &Path, r: &EpisodeResult) -> Result<()> {
     let ep_dir = dir.join("episodes").join(&r.id);
     std::fs::create_dir_all(&ep_dir).map_err(|source| Error::Io {
         path: ep_dir.clone(),
         source,
     })?;
-    let mut text = String::new();
+    // Wall-clock timings go to timings.jsonl, so that steps.jsonl and
+    // episode.json are byte-identical between runs with the same seed.
+    let json_err = |file: &str| {
+        let path = ep_dir.join(file);
+        move |source| Error::Json { path, source }
+    };
+    let (mut steps, mut timings) = (String::new(), String::new());
     for s in &r.record.steps {
-        let line = serde_json::to_string(s).map_err(|source| Error::Json {
-            path: ep_dir.join("steps.jsonl"),
-            source,
-        })?;
-        text.push_str(&line);
-        text.push('\n');
+        let mut v = serde_json::to_value(s).map_err(json_err("steps.jsonl"))?;
+        let t = v
+            .as_object_mut()
+            .and_then(|o| o.remove("timings"))
+            .unwrap_or_default();
+        steps.push_str(&v.to_string());
+        steps.push('\n');
+        let line = serde_json::json!({"step": s.step, "timings": t});
+        timings.push_str(&line.to_string());
+        timings.push('\n');
     }
-    crate::files::write_atomic(&ep_dir.join("steps.jsonl"), text.as_bytes())?;
+    crate::files::write_atomic(&ep_dir.join("steps.jsonl"), steps.as_bytes())?;
+    crate::files::write_atomic(&ep_dir.join("timings.jsonl"), timings.as_bytes())?;
+    let mut outcome = serde_json::to_value(&r.outcome).map_err(json_err("episode.json"))?;
+    if let Some(o) = outcome.as_object_mut() {
+        o.remove("decide_ms");
+    }
     let summary = serde_json::to_vec_pretty(&serde_json::json!({
         "id": r.id,
         "instruction": r.record.instruction,
         "end": r.record.end,
         "ended_by_policy": r.record.ended_by_policy,
-        "outcome": r.outcome,
+        "outcome": outcome,
         "failures": r.failures,
         "events": r.events,
         "collisions": r.collisions,

@@ -22,7 +22,6 @@ use rustdds::{
 };
 
 use crate::arm::ArmHand;
-use crate::clock::Clock;
 use crate::dds::{dds_err, qos};
 use crate::error::{Error, Result};
 use crate::gr00t::ActionChunk;
@@ -34,6 +33,7 @@ use crate::joints::{
     ARM_JOINTS, ARM_SDK_WEIGHT, HAND_MOTORS, WAIST, arm_limits, arm_motors, clamped, dex3_mode,
     hand_limits, rate_limited,
 };
+use ego_runtime::Clock;
 
 /// How the arm driver moves the arms and hands.
 #[derive(Debug, Clone, PartialEq)]

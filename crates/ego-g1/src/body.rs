@@ -10,10 +10,10 @@ use ego_runtime::{Body, CommandOutcome, Odometry, Segment, StopCause, StopHandle
 use serde::{Deserialize, Serialize};
 
 use crate::api::{FSM_DAMP, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
-use crate::clock::Clock;
 use crate::error::{Error, Result};
 use crate::head::Head;
 use crate::rpc::{Rpc, call_ok};
+use ego_runtime::Clock;
 
 /// Body settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

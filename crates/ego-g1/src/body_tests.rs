@@ -1,8 +1,8 @@
 use super::*;
 use crate::api::{API_GET_FSM_ID, API_SET_FSM_ID, API_SET_VELOCITY};
-use crate::clock::ManualClock;
 use crate::head::NoHead;
 use crate::rpc::{Recorder, Scripted};
+use ego_runtime::ManualClock;
 
 fn body(rec: &Recorder, clock: &ManualClock) -> G1Body {
     G1Body::new(

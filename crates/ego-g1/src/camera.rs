@@ -9,8 +9,8 @@ use std::time::Duration;
 use ego_runtime::{Camera, Frame};
 use zeromq::{Socket, SocketRecv};
 
-use crate::clock::Clock;
 use crate::error::{Error, Result};
+use ego_runtime::Clock;
 
 /// A message of the image server, split.
 #[derive(Debug, Clone, Copy, PartialEq)]

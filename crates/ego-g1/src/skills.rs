@@ -6,10 +6,10 @@ use std::sync::Arc;
 use ego_action::{Interaction, Manipulation, Speech};
 use ego_runtime::{SkillOutcome, Skills};
 
-use crate::clock::Clock;
 use crate::presets::PresetTable;
 use crate::rpc::{Rpc, call_ok};
 use crate::speech::Speaker;
+use ego_runtime::Clock;
 
 /// Runs a manipulation command to its end (a VLA on the arms and hands).
 pub trait Manipulator: Send {

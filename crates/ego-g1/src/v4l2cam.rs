@@ -10,8 +10,8 @@ use v4l::prelude::*;
 use v4l::video::Capture;
 
 use crate::camera::{FrameStore, yuyv_to_rgb};
-use crate::clock::Clock;
 use crate::error::{Error, Result};
+use ego_runtime::Clock;
 
 /// Frames from `/dev/videoN`.
 pub struct V4l2Camera {

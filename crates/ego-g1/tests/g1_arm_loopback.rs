@@ -17,7 +17,8 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use common::{Peer, dds_isolated, have_python};
-use ego_g1::{ActionChunk, ArmConfig, ArmHand, DdsNetwork, G1ArmHand, SystemClock};
+use ego_g1::{ActionChunk, ArmConfig, ArmHand, DdsNetwork, G1ArmHand};
+use ego_runtime::SystemClock;
 use serde_json::Value;
 
 fn standin(domain: u16, extra: &[&str]) -> Option<Peer> {

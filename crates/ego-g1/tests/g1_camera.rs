@@ -8,8 +8,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::{Peer, have_python};
-use ego_g1::{ImageServerCamera, SystemClock};
-use ego_runtime::Camera;
+use ego_g1::ImageServerCamera;
+use ego_runtime::{Camera, SystemClock};
 
 #[test]
 fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {

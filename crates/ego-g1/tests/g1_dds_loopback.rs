@@ -16,10 +16,10 @@ use std::time::{Duration, Instant};
 
 use common::{Peer, dds_isolated, have_python};
 use ego_g1::{
-    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, SystemClock, VoiceService,
-    arm_action, call_ok, g1_executor_config,
+    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, VoiceService, arm_action,
+    call_ok, g1_executor_config,
 };
-use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause};
+use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause, SystemClock};
 use serde_json::json;
 
 /// Joins `domain` and waits until a GetFsmId is answered (discovery done).

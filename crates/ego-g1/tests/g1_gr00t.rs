@@ -9,10 +9,10 @@ use std::sync::Arc;
 
 use common::{Peer, have_python};
 use ego_g1::{
-    G1DataConfig, G1Skills, Gr00tClient, Gr00tManipulator, ManualClock, Mute, PresetTable,
-    Recorder, RecordingArm,
+    G1DataConfig, G1Skills, Gr00tClient, Gr00tManipulator, Mute, PresetTable, Recorder,
+    RecordingArm,
 };
-use ego_runtime::{Camera, Frame, Skills};
+use ego_runtime::{Camera, Frame, ManualClock, Skills};
 
 struct StillCamera(u64);
 impl Camera for StillCamera {

@@ -5,8 +5,8 @@
 
 use std::sync::Arc;
 
-use ego_g1::{Espeak, G1Skills, ManualClock, PresetTable, Recorder, VoiceService};
-use ego_runtime::Skills;
+use ego_g1::{Espeak, G1Skills, PresetTable, Recorder, VoiceService};
+use ego_runtime::{ManualClock, Skills};
 use serde_json::json;
 
 fn skills(rec: &Recorder, clock: &ManualClock, voice: bool) -> G1Skills {
@@ -52,7 +52,7 @@ fn presets_become_arm_actions_with_their_holds() {
         ]
     );
     assert!(
-        (ego_g1::Clock::now(&clock) - 3.0).abs() < 1e-9,
+        (ego_runtime::Clock::now(&clock) - 3.0).abs() < 1e-9,
         "the hand is held 3 s"
     );
     let o = s.interact(&interaction("Nod to him")).unwrap();

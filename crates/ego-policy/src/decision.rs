@@ -20,6 +20,15 @@ pub trait Policy {
     /// text that does not parse is returned inside the [`Decision`] (see
     /// [`Decision::actions`]) so that the raw answer is never lost.
     fn decide(&mut self, sample: &Sample) -> Result<Decision>;
+
+    /// A new episode begins with `seed` (the agent passes it before the first
+    /// decision). A sampling policy derives one seed per decision step from it
+    /// ([`ego_rng::derive_seed`]`(seed, "step", k)`), so runs with different
+    /// seeds differ and a rerun with the same seed repeats. Deterministic
+    /// policies ignore it.
+    fn begin_episode(&mut self, seed: u64) {
+        let _ = seed;
+    }
 }
 
 /// Where the time of one decision went.

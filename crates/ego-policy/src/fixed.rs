@@ -118,6 +118,13 @@ impl Policy for SharedPolicy {
             .unwrap_or_else(PoisonError::into_inner)
             .decide(sample)
     }
+
+    fn begin_episode(&mut self, seed: u64) {
+        self.inner
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .begin_episode(seed);
+    }
 }
 
 #[cfg(test)]

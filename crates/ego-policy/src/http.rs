@@ -66,6 +66,9 @@ pub struct HttpPolicy {
     api_key: Option<String>,
     prompt: Prompt,
     agent: ureq::Agent,
+    /// The episode's seed (once an episode began) and the next step.
+    episode_seed: Option<u64>,
+    step: u64,
 }
 
 /// Answer bodies longer than this are cut off (a completion is a few KB).
@@ -98,6 +101,8 @@ impl HttpPolicy {
             api_key,
             prompt,
             agent,
+            episode_seed: None,
+            step: 0,
         })
     }
 
@@ -220,12 +225,21 @@ impl Policy for HttpPolicy {
         &self.config.model
     }
 
+    /// Each decision of the episode then sends its own `seed`, derived from this one.
+    fn begin_episode(&mut self, seed: u64) {
+        self.episode_seed = Some(seed);
+        self.step = 0;
+    }
+
     fn decide(&mut self, sample: &Sample) -> Result<Decision> {
         let start = Instant::now();
+        let seed = (self.episode_seed).map(|s| ego_rng::derive_seed(s, "step", self.step));
+        self.step += 1;
         let chat = ChatOptions {
             model: self.config.model.clone(),
             temperature: self.config.temperature,
             max_tokens: self.config.max_tokens,
+            seed,
         };
         let body = self
             .prompt

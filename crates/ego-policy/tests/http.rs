@@ -378,3 +378,36 @@ fn missing_image_fails_before_any_request() {
     thread::sleep(Duration::from_millis(50));
     assert_eq!(rx.try_iter().count(), 0);
 }
+
+#[test]
+fn an_episode_sends_one_derived_seed_per_step_and_a_one_off_request_none() {
+    use ego_policy::Policy;
+    let answers = (0..5)
+        .map(|_| Reply::Answer(200, completion("Stop and no action")))
+        .collect();
+    let (url, rx) = serve(answers);
+    let mut p = HttpPolicy::new(config(&url)).unwrap();
+    let seed_of = |rx: &mpsc::Receiver<Got>| {
+        let g = rx.recv().unwrap();
+        let body: serde_json::Value = serde_json::from_str(&g.body).unwrap();
+        body.get("seed").and_then(serde_json::Value::as_u64)
+    };
+    p.decide(&sample(1)).unwrap();
+    assert_eq!(
+        seed_of(&rx),
+        None,
+        "no episode, no seed: the server decides"
+    );
+    p.begin_episode(9);
+    p.decide(&sample(1)).unwrap();
+    p.decide(&sample(2)).unwrap();
+    let (a, b) = (seed_of(&rx).unwrap(), seed_of(&rx).unwrap());
+    assert_ne!(a, b, "each step has its own seed");
+    p.begin_episode(9);
+    p.decide(&sample(1)).unwrap();
+    assert_eq!(
+        seed_of(&rx),
+        Some(a),
+        "a rerun of the episode repeats its seeds"
+    );
+}

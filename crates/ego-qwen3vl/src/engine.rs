@@ -8,6 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use candle_core::{DType, Device, Tensor};
+use ego_rng::Rng;
 use image::RgbImage;
 use serde::Serialize;
 use tokenizers::Tokenizer;
@@ -611,7 +612,7 @@ impl Engine {
         let (mut logits, delta) = self.prefill(prompt, capacity, &mut timings)?;
         let first: Vec<f32> = logits.to_vec1()?;
         let first_token_top = top_n(&first, 5);
-        let mut rng = SplitMix64(options.seed);
+        let mut rng = Rng::new(options.seed);
         let mut tokens = Vec::new();
         let mut finish = FinishReason::Length;
         let t0 = Instant::now();
@@ -694,23 +695,9 @@ fn top_n(row: &[f32], n: usize) -> Vec<(u32, f32)> {
         .collect()
 }
 
-/// A small seeded generator (SplitMix64): the same seed gives the same tokens.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Greedy at temperature 0; otherwise temperature, then top-k, then top-p (the order of
 /// transformers' logits warpers), then a draw.
-fn sample(row: &[f32], o: &GenerateOptions, rng: &mut SplitMix64) -> u32 {
+fn sample(row: &[f32], o: &GenerateOptions, rng: &mut Rng) -> u32 {
     let argmax = || {
         row.iter()
             .enumerate()
@@ -753,7 +740,7 @@ fn sample(row: &[f32], o: &GenerateOptions, rng: &mut SplitMix64) -> u32 {
             *p /= total;
         }
     }
-    let u = rng.next_f64();
+    let u = rng.unit();
     let mut acc = 0.0;
     for (j, p) in probs.iter().enumerate() {
         acc += p;
@@ -775,17 +762,17 @@ mod tests {
             temperature: 0.0,
             ..GenerateOptions::default()
         };
-        assert_eq!(sample(&row, &greedy, &mut SplitMix64(1)), 1);
+        assert_eq!(sample(&row, &greedy, &mut Rng::new(1)), 1);
         let warm = GenerateOptions {
             temperature: 1.0,
             ..GenerateOptions::default()
         };
         let a: Vec<u32> = {
-            let mut r = SplitMix64(7);
+            let mut r = Rng::new(7);
             (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
         };
         let b: Vec<u32> = {
-            let mut r = SplitMix64(7);
+            let mut r = Rng::new(7);
             (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
         };
         assert_eq!(a, b);
@@ -795,13 +782,13 @@ mod tests {
             top_k: 1,
             ..GenerateOptions::default()
         };
-        assert!((0..16).all(|_| sample(&row, &k1, &mut SplitMix64(3)) == 1));
+        assert!((0..16).all(|_| sample(&row, &k1, &mut Rng::new(3)) == 1));
         let p = GenerateOptions {
             temperature: 1.0,
             top_p: 0.4,
             ..GenerateOptions::default()
         };
-        let mut r = SplitMix64(5);
+        let mut r = Rng::new(5);
         assert!((0..32).all(|_| sample(&row, &p, &mut r) == 1));
     }
 }

@@ -18,6 +18,9 @@ pub struct NativePolicy {
     prompt: Prompt,
     images: ImageOptions,
     options: GenerateOptions,
+    /// The episode's seed and the next decision step.
+    episode_seed: u64,
+    step: u64,
 }
 
 impl NativePolicy {
@@ -28,7 +31,9 @@ impl NativePolicy {
             engine,
             prompt: Prompt::default(),
             images: ImageOptions::default(),
+            episode_seed: options.seed,
             options,
+            step: 0,
         }
     }
 
@@ -99,14 +104,24 @@ impl Policy for NativePolicy {
         self.engine.name()
     }
 
+    fn begin_episode(&mut self, seed: u64) {
+        self.episode_seed = seed;
+        self.step = 0;
+    }
+
     fn decide(&mut self, sample: &Sample) -> ego_policy::Result<Decision> {
         let t0 = Instant::now();
         let messages = self.messages(sample)?;
         let build = t0.elapsed();
         let t1 = Instant::now();
+        let options = GenerateOptions {
+            seed: ego_rng::derive_seed(self.episode_seed, "step", self.step),
+            ..self.options.clone()
+        };
+        self.step += 1;
         let g = self
             .engine
-            .generate(&messages, &self.options)
+            .generate(&messages, &options)
             .map_err(|e| self.failure(e.to_string()))?;
         Ok(Decision::from_text(
             self.engine.name(),

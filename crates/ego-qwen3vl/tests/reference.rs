@@ -462,3 +462,37 @@ fn f16_and_f32_copies_of_the_checkpoint_give_the_reference_logits() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[test]
+fn episode_seeds_make_runs_differ_and_reruns_repeat() {
+    // Regression: the engine was reseeded with 0 on every call, so three runs of
+    // `bench --policy native` at temperature 0.2 were one run three times.
+    use ego_policy::Policy;
+    let mut memory = ego_context::EpisodeMemory::new("Go to the door");
+    memory
+        .push_frame(
+            0.0,
+            image::RgbImage::from_pixel(64, 48, image::Rgb([90, 120, 150])),
+        )
+        .unwrap();
+    let sample = memory.sample().unwrap();
+    // The random-weight fixture is nearly uniform: temperature 1 makes draws differ.
+    let options = GenerateOptions {
+        temperature: 1.0,
+        max_new_tokens: 6,
+        ..GenerateOptions::default()
+    };
+    let mut policy = ego_qwen3vl::NativePolicy::new(engine(false), options);
+    let mut episode = |seed: u64| {
+        policy.begin_episode(seed);
+        let first = policy.decide(&sample).unwrap().raw;
+        let second = policy.decide(&sample).unwrap().raw;
+        (first, second)
+    };
+    let (a1, a2) = episode(1);
+    let (b1, _) = episode(2);
+    let (c1, c2) = episode(1);
+    assert_eq!((&a1, &a2), (&c1, &c2), "a rerun with the same seed repeats");
+    assert_ne!(a1, b1, "another episode seed draws other tokens");
+    assert_ne!(a1, a2, "each step has its own seed");
+}

@@ -144,22 +144,35 @@ pub struct AgentIo<'a> {
     pub skills: &'a mut dyn Skills,
 }
 
+/// What the agent asks of its policy thread.
+enum Request {
+    /// A new episode with its seed.
+    Begin(u64),
+    /// The next decision.
+    Decide(Sample),
+}
+
 /// A policy on its own thread, so a decision that hangs can be abandoned.
 struct PolicyWorker {
-    requests: Sender<Sample>,
+    requests: Sender<Request>,
     answers: Receiver<ego_policy::Result<Decision>>,
     busy: bool,
 }
 
 impl PolicyWorker {
     fn start(mut policy: Box<dyn Policy + Send>) -> PolicyWorker {
-        let (requests, rx) = mpsc::channel::<Sample>();
+        let (requests, rx) = mpsc::channel::<Request>();
         let (tx, answers) = mpsc::channel();
         // Detached on purpose: a hung policy cannot be cancelled, only left.
         std::thread::spawn(move || {
-            for sample in rx {
-                if tx.send(policy.decide(&sample)).is_err() {
-                    return;
+            for request in rx {
+                match request {
+                    Request::Begin(seed) => policy.begin_episode(seed),
+                    Request::Decide(sample) => {
+                        if tx.send(policy.decide(&sample)).is_err() {
+                            return;
+                        }
+                    }
                 }
             }
         });
@@ -178,7 +191,7 @@ impl PolicyWorker {
         if self.busy {
             return Err(StopCause::PolicyTimeout);
         }
-        if self.requests.send(sample).is_err() {
+        if self.requests.send(Request::Decide(sample)).is_err() {
             return Err(StopCause::PolicyError("the policy thread ended".into()));
         }
         match self.answers.recv_timeout(timeout) {
@@ -228,6 +241,14 @@ impl Agent {
         })
     }
 
+    /// Uses `clock` for the executor's watchdog (a simulated world's time in
+    /// simulated episodes; the system clock by default).
+    #[must_use]
+    pub fn with_clock(mut self, clock: std::sync::Arc<dyn crate::clock::Clock>) -> Agent {
+        self.executor = self.executor.with_clock(clock);
+        self
+    }
+
     /// Uses these image options for the episode memory.
     #[must_use]
     pub fn with_image_options(mut self, images: ImageOptions) -> Agent {
@@ -235,15 +256,20 @@ impl Agent {
         self
     }
 
-    /// Runs one episode. `on_step` sees each step as it is recorded (for live
-    /// output). Driver errors end the episode with the body stopped and are
-    /// recorded as a fault, not returned: the record is never lost.
+    /// Runs one episode; the policy gets `seed` first (a sampling policy
+    /// derives each step's seed from it). `on_step` sees each step as it is
+    /// recorded (for live output). Driver errors end the episode with the body
+    /// stopped and are recorded as a fault, not returned: the record is never
+    /// lost.
     pub fn run(
         &mut self,
         instruction: &str,
+        seed: u64,
         io: &mut AgentIo<'_>,
         on_step: &mut dyn FnMut(&StepRecord),
     ) -> EpisodeRecord {
+        // A worker that is gone shows at the first decision, as a policy error.
+        let _ = self.worker.requests.send(Request::Begin(seed));
         let watchdog = self.executor.watchdog(io.body.stop_handle());
         let mut memory = EpisodeMemory::with_options(instruction, self.images.clone());
         let mut steps = Vec::new();
@@ -444,6 +470,7 @@ mod tests {
         let mut seen = 0;
         let record = agent.run(
             "Approach the man and say hi",
+            7,
             &mut AgentIo {
                 body: &mut body,
                 camera: &mut camera,

@@ -2,12 +2,14 @@
 //! safety layer, holds them on the body in short fresh commands under the
 //! watchdog, and routes natural language actions to the skills.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use ego_action::{Action, Route};
 use serde::{Deserialize, Serialize};
 
 use crate::budget::{Budgeted, DecisionBudget, Truncation};
+use crate::clock::{Clock, SystemClock};
 use crate::error::Result;
 use crate::planner::{PlanStep, Planner, PlannerConfig};
 use crate::safety::{Ramp, SafetyLimits, profile};
@@ -84,6 +86,7 @@ pub struct Executor {
     planner: Planner,
     config: ExecutorConfig,
     ramp: Ramp,
+    clock: Arc<dyn Clock>,
 }
 
 /// The parts an executor drives for one decision.
@@ -105,7 +108,16 @@ impl Executor {
             planner: Planner::new(config.planner)?,
             config,
             ramp: Ramp::default(),
+            clock: Arc::new(SystemClock::new()),
         })
+    }
+
+    /// Uses `clock` for the watchdog (a simulated world's time in episodes,
+    /// the system clock by default).
+    #[must_use]
+    pub fn with_clock(mut self, clock: Arc<dyn Clock>) -> Executor {
+        self.clock = clock;
+        self
     }
 
     /// The settings.
@@ -126,7 +138,11 @@ impl Executor {
 
     /// A watchdog for `stop`, with this executor's period.
     pub fn watchdog(&self, stop: StopHandle) -> Watchdog {
-        Watchdog::start(Duration::from_secs_f64(self.config.safety.watchdog_s), stop)
+        Watchdog::start(
+            Duration::from_secs_f64(self.config.safety.watchdog_s),
+            stop,
+            Arc::clone(&self.clock),
+        )
     }
 
     /// Executes one decision's actions, cut to the decision budget (the

@@ -14,6 +14,7 @@
 
 mod agent;
 mod budget;
+mod clock;
 mod error;
 mod executor;
 mod planner;
@@ -29,6 +30,7 @@ mod watchdog;
 
 pub use self::agent::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord, StepTimings};
 pub use self::budget::{BudgetLimit, Budgeted, DecisionBudget, Truncation};
+pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::error::{Error, Result};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};

@@ -4,36 +4,50 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use crate::clock::Clock;
 use crate::stop::{StopCause, StopHandle};
 
 struct Shared {
     armed: AtomicBool,
     fired: AtomicBool,
     quit: AtomicBool,
-    last_feed: Mutex<Instant>,
+    /// When it was last fed, seconds on its clock.
+    last_feed: Mutex<f64>,
+    clock: Arc<dyn Clock>,
 }
 
-/// A running watchdog. It checks on its own thread (wall-clock time) and, when
-/// armed and starved for longer than its period, raises the stop handle once.
-/// Dropping it ends the thread.
+impl Shared {
+    fn now(&self) -> f64 {
+        self.clock.now()
+    }
+}
+
+/// A running watchdog. It looks ten times a period (wall-clock polling) at
+/// its clock and, when armed and starved for longer than its period on that
+/// clock, raises the stop handle once. On a simulated clock a slow machine
+/// cannot starve it: simulated time only moves with commands. Dropping it
+/// ends the thread.
 pub struct Watchdog {
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl Watchdog {
-    /// Starts a watchdog that raises `stop` after `period` without a feed.
-    pub fn start(period: Duration, stop: StopHandle) -> Watchdog {
+    /// Starts a watchdog that raises `stop` after `period` without a feed,
+    /// measured on `clock`.
+    pub fn start(period: Duration, stop: StopHandle, clock: Arc<dyn Clock>) -> Watchdog {
         let shared = Arc::new(Shared {
             armed: AtomicBool::new(false),
             fired: AtomicBool::new(false),
             quit: AtomicBool::new(false),
-            last_feed: Mutex::new(Instant::now()),
+            last_feed: Mutex::new(clock.now()),
+            clock,
         });
         let s = Arc::clone(&shared);
         let tick = (period / 10).max(Duration::from_millis(1));
+        let period_s = period.as_secs_f64();
         let thread = std::thread::spawn(move || {
             while !s.quit.load(Ordering::SeqCst) {
                 std::thread::sleep(tick);
@@ -41,7 +55,7 @@ impl Watchdog {
                     continue;
                 }
                 let last = *s.last_feed.lock().unwrap_or_else(PoisonError::into_inner);
-                if last.elapsed() > period && !s.fired.swap(true, Ordering::SeqCst) {
+                if s.now() - last > period_s && !s.fired.swap(true, Ordering::SeqCst) {
                     s.armed.store(false, Ordering::SeqCst);
                     stop.raise(StopCause::Watchdog);
                 }
@@ -59,7 +73,7 @@ impl Watchdog {
             .shared
             .last_feed
             .lock()
-            .unwrap_or_else(PoisonError::into_inner) = Instant::now();
+            .unwrap_or_else(PoisonError::into_inner) = self.shared.now();
     }
 
     /// Starts watching (a plan begins); feeds once.
@@ -93,12 +107,17 @@ impl Drop for Watchdog {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::clock::{ManualClock, SystemClock};
 
     #[test]
     fn fires_when_starved_and_not_when_fed() {
         let stop = StopHandle::new();
         // Wide margins so a loaded CI machine cannot make it flaky.
-        let w = Watchdog::start(Duration::from_millis(400), stop.clone());
+        let w = Watchdog::start(
+            Duration::from_millis(400),
+            stop.clone(),
+            Arc::new(SystemClock::new()),
+        );
         w.arm();
         for _ in 0..10 {
             std::thread::sleep(Duration::from_millis(10));
@@ -114,9 +133,36 @@ mod tests {
     #[test]
     fn disarmed_never_fires() {
         let stop = StopHandle::new();
-        let w = Watchdog::start(Duration::from_millis(20), stop.clone());
+        let w = Watchdog::start(
+            Duration::from_millis(20),
+            stop.clone(),
+            Arc::new(SystemClock::new()),
+        );
         std::thread::sleep(Duration::from_millis(100));
         assert!(!stop.is_raised());
         drop(w);
+    }
+
+    #[test]
+    fn on_a_manual_clock_only_clock_time_starves_it() {
+        let stop = StopHandle::new();
+        let clock = ManualClock::new();
+        let w = Watchdog::start(
+            Duration::from_millis(20),
+            stop.clone(),
+            Arc::new(clock.clone()),
+        );
+        w.arm();
+        // Wall-clock time passes, the clock's does not: a busy machine is no fault.
+        std::thread::sleep(Duration::from_millis(200));
+        assert!(!stop.is_raised());
+        clock.advance(0.5);
+        for _ in 0..200 {
+            if stop.is_raised() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(stop.cause(), Some(StopCause::Watchdog));
     }
 }

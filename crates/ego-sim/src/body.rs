@@ -6,7 +6,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::rng::Rng;
+use ego_rng::Rng;
 
 /// Body dimensions and limits (defaults: Unitree G1 with a head camera).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

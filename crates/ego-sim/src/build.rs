@@ -4,11 +4,11 @@
 use crate::body::BodyConfig;
 use crate::geom::Pose;
 use crate::grid::{NavGrid, PathOptions};
-use crate::rng::Rng;
 use crate::scene::{
     Bed, BoxItem, Chair, Garment, Gender, Lamp, Opening, Panel, Person, Posture, Region, Scene,
     Wall,
 };
+use ego_rng::Rng;
 
 /// Clearance beyond the body radius that generated starts and goals keep
 /// (and that the oracle plans with).

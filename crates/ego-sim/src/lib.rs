@@ -27,7 +27,6 @@ mod nla;
 mod oracle;
 mod policies;
 mod render;
-mod rng;
 mod rollout;
 mod scene;
 mod sim_io;
@@ -47,7 +46,6 @@ pub use self::nla::{HANDSHAKE_RANGE, OPERATE_RANGE, REACH, TALK_RANGE};
 pub use self::oracle::{Oracle, OracleConfig};
 pub use self::policies::PolicySpec;
 pub use self::render::{Camera, Renderer, render_pose, save_png};
-pub use self::rng::Rng;
 pub use self::rollout::{Rollout, rollout_oracle};
 pub use self::scene::{
     Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, Object, Opening,
@@ -57,3 +55,4 @@ pub use self::sim_io::{SharedWorld, SimBody, SimCamera, SimIo, SimSkills, lock};
 pub use self::suites::{episodes, generate_episode};
 pub use self::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, Verdict};
 pub use self::world::{Collision, MAX_SEGMENT_S, StepOutcome, World, WorldOptions};
+pub use ego_rng::Rng;

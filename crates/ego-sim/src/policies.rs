@@ -13,9 +13,9 @@ use ego_policy::{
 
 use crate::error::{Error, Result};
 use crate::oracle::{Oracle, OracleConfig};
-use crate::rng::Rng;
 use crate::sim_io::{SharedWorld, lock};
 use crate::task::Episode;
+use ego_rng::Rng;
 
 /// Which policy to run, as named on the command line.
 #[derive(Debug, Clone)]
@@ -75,8 +75,8 @@ impl PolicySpec {
         })
     }
 
-    /// The policy for one episode run. `seed` varies by run for stochastic
-    /// policies.
+    /// The policy for one episode run. `seed` is the run's episode seed (the
+    /// agent passes it again through [`Policy::begin_episode`]).
     pub fn build(
         &self,
         episode: &Episode,
@@ -93,7 +93,7 @@ impl PolicySpec {
                 Box::new(ConstantPolicy::new("forward", "Move forward 5.00 meters"))
             }
             PolicySpec::Random => Box::new(RandomPolicy {
-                rng: Rng::derive(seed, &episode.id, 0),
+                rng: Rng::derive(seed, "random", 0),
             }),
             PolicySpec::Replay(path) => Box::new(ScriptedPolicy::from_file(path)?),
             PolicySpec::Http(config) => Box::new(HttpPolicy::new(config.clone())?),
@@ -135,6 +135,10 @@ struct RandomPolicy {
 impl Policy for RandomPolicy {
     fn model(&self) -> &'static str {
         "random"
+    }
+
+    fn begin_episode(&mut self, seed: u64) {
+        self.rng = Rng::derive(seed, "random", 0);
     }
 
     fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {

@@ -8,8 +8,8 @@ use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use ego_action::{Action, Interaction, Manipulation, Speech};
 use ego_runtime::{
-    AgentIo, Body, Camera, CommandOutcome, Drive, ExecutionReport, Executor, Frame, Odometry,
-    Segment, SkillOutcome, Skills, StopCause, StopHandle,
+    AgentIo, Body, Camera, Clock, CommandOutcome, Drive, ExecutionReport, Executor, Frame,
+    Odometry, Segment, SkillOutcome, Skills, StopCause, StopHandle, Watchdog,
 };
 
 use crate::event::Event;
@@ -52,6 +52,15 @@ impl SimIo {
         }
     }
 
+    /// The world's simulated time as a clock: give it to the agent
+    /// ([`ego_runtime::Agent::with_clock`]) so its watchdog runs on simulated
+    /// time, which only moves with commands.
+    pub fn clock(&self) -> Arc<dyn Clock> {
+        Arc::new(SimClock {
+            world: self.world.clone(),
+        })
+    }
+
     /// The three as the agent loop takes them.
     pub fn agent_io(&mut self) -> AgentIo<'_> {
         AgentIo {
@@ -68,7 +77,8 @@ impl SimIo {
         executor: &mut Executor,
         actions: &[Action],
     ) -> ego_runtime::Result<ExecutionReport> {
-        let watchdog = executor.watchdog(self.body.stop_handle());
+        let period = std::time::Duration::from_secs_f64(executor.config().safety.watchdog_s);
+        let watchdog = Watchdog::start(period, self.body.stop_handle(), self.clock());
         executor.execute(
             actions,
             &mut Drive {
@@ -92,6 +102,24 @@ impl SimIo {
         match Arc::try_unwrap(world) {
             Ok(m) => m.into_inner().unwrap_or_else(PoisonError::into_inner),
             Err(shared) => lock(&shared).clone(),
+        }
+    }
+}
+
+/// Simulated time: the world's clock.
+struct SimClock {
+    world: SharedWorld,
+}
+
+impl Clock for SimClock {
+    fn now(&self) -> f64 {
+        lock(&self.world).time()
+    }
+
+    fn sleep(&self, seconds: f64) {
+        // Time passes standing still.
+        if seconds.is_finite() && seconds > 0.0 {
+            lock(&self.world).step(&Segment::idle(seconds));
         }
     }
 }

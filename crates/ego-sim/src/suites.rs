@@ -10,10 +10,10 @@ use crate::build::{
 use crate::error::{Error, Result};
 use crate::event::EventKind;
 use crate::geom::{Pose, wrap_angle};
-use crate::rng::Rng;
 use crate::scene::{Door, Gender, Object, Person, Posture, Region};
 use crate::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, facing};
 use crate::world::{World, WorldOptions};
+use ego_rng::Rng;
 
 const PLACES: &[&str] = &[
     "kitchen",

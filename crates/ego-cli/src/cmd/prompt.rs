@@ -68,6 +68,7 @@ impl Args {
                     model: self.model,
                     temperature: self.temperature,
                     max_tokens: self.max_tokens,
+                    seed: None,
                 };
                 let body = prompt.render_openai(&sample, &images, &chat)?;
                 out.write_all(&body.to_json()?)?;

@@ -21,7 +21,7 @@ pub struct Args {
     /// The suite: hri-single, hri-multi, manip, traverse or vln.
     #[arg(long, required_unless_present = "robot")]
     suite: Option<Suite>,
-    /// Generator seed.
+    /// Generator seed (on a robot: the seed a sampling policy derives its step seeds from).
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Episode index within the seed's sequence.
@@ -44,7 +44,7 @@ pub struct Args {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         if self.robot.wanted() {
-            return self.robot.run(&self.policy, &self.agent);
+            return self.robot.run(&self.policy, &self.agent, self.seed);
         }
         let suite = self.suite.context("--suite is required without --robot")?;
         anyhow::ensure!(!self.policy.policy.is_empty(), "--policy is required");

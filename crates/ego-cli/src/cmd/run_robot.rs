@@ -7,11 +7,13 @@ use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use ego_g1::{
-    ArmConfig, BodyConfig, Clock, DdsNetwork, DdsRpc, Espeak, G1ArmHand, G1Body, G1DataConfig,
-    G1Skills, Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, ManualClock, Mute,
-    NoHead, PresetTable, Recorder, Rpc, Speaker, SystemClock, VoiceService, g1_executor_config,
+    ArmConfig, BodyConfig, DdsNetwork, DdsRpc, Espeak, G1ArmHand, G1Body, G1DataConfig, G1Skills,
+    Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, Mute, NoHead, PresetTable,
+    Recorder, Rpc, Speaker, VoiceService, g1_executor_config,
 };
-use ego_runtime::{Agent, AgentConfig, AgentIo, Body, Drive, Executor};
+use ego_runtime::{
+    Agent, AgentConfig, AgentIo, Body, Clock, Drive, Executor, ManualClock, SystemClock,
+};
 
 use super::bounds::in_range;
 use super::episode_args::{AgentArgs, PolicyArgs};
@@ -174,12 +176,13 @@ impl RobotArgs {
     }
 
     /// Runs the robot path.
-    pub fn run(&self, policy: &PolicyArgs, agent: &AgentArgs) -> anyhow::Result<()> {
+    /// Runs the robot path; a sampling policy derives its step seeds from `seed`.
+    pub fn run(&self, policy: &PolicyArgs, agent: &AgentArgs, seed: u64) -> anyhow::Result<()> {
         self.check()?;
         if self.dry_run {
             return self.dry_run(agent);
         }
-        self.episode(policy, agent)
+        self.episode(policy, agent, seed)
     }
 
     fn dry_run(&self, agent: &AgentArgs) -> anyhow::Result<()> {
@@ -229,7 +232,7 @@ impl RobotArgs {
         Ok(())
     }
 
-    fn episode(&self, policy: &PolicyArgs, agent: &AgentArgs) -> anyhow::Result<()> {
+    fn episode(&self, policy: &PolicyArgs, agent: &AgentArgs, seed: u64) -> anyhow::Result<()> {
         let instruction = self
             .instruction
             .as_deref()
@@ -287,6 +290,7 @@ impl RobotArgs {
         let mut agent_loop = Agent::new(config, decider)?;
         let record = agent_loop.run(
             instruction,
+            seed,
             &mut AgentIo {
                 body: &mut body,
                 camera: camera.as_mut(),

@@ -1,8 +1,12 @@
-//! A small seeded random number generator with portable, documented output.
+//! Seeded, reproducible randomness: the one RNG type of the workspace (scene
+//! generation, actuation noise, the random baseline, the native engine's
+//! sampler) and the derivation of seeds for episodes, runs and steps.
 //!
 //! `SplitMix64` (Steele, Lea, Flood 2014): the sequence is fixed by the seed on
 //! every platform and release, which is what byte-identical episodes need; no
-//! external crate's version policy can change it under us.
+//! external crate's version policy can change it under us. Seeds are passed
+//! in, never taken from a global: a run's seed gives each episode its seed
+//! ([`derive_seed`]), and a policy derives one per decision step from it.
 
 /// A seeded `SplitMix64` generator.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -19,11 +23,7 @@ impl Rng {
     /// A generator derived from a seed and a stream label, so that streams
     /// (suite, episode index, noise) do not overlap.
     pub fn derive(seed: u64, label: &str, index: u64) -> Rng {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in label.bytes() {
-            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-        let mut r = Rng::new(seed ^ h.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let mut r = Rng::new(mix(seed, label, index));
         r.next_u64();
         r
     }
@@ -78,6 +78,22 @@ impl Rng {
     }
 }
 
+/// The seed of stream `index` labelled `label` under `seed` (an episode's
+/// seed for a run, a decision step's seed for an episode): well mixed, so
+/// neighbouring indices give unrelated seeds.
+pub fn derive_seed(seed: u64, label: &str, index: u64) -> u64 {
+    Rng::derive(seed, label, index).next_u64()
+}
+
+fn mix(seed: u64, label: &str, index: u64) -> u64 {
+    // FNV-1a of the label.
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in label.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    seed ^ h.rotate_left(17) ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,6 +104,15 @@ mod tests {
         let mut r = Rng::new(0);
         assert_eq!(r.next_u64(), 0xe220_a839_7b1d_cdaf);
         assert_eq!(r.next_u64(), 0x6e78_9e6a_a1b9_65f4);
+    }
+
+    #[test]
+    fn derived_seeds_differ_by_label_and_index_and_repeat() {
+        let a = derive_seed(1, "step", 0);
+        assert_eq!(a, derive_seed(1, "step", 0));
+        assert_ne!(a, derive_seed(1, "step", 1));
+        assert_ne!(a, derive_seed(2, "step", 0));
+        assert_ne!(a, derive_seed(1, "run", 0));
     }
 
     #[test]

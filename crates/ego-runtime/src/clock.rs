@@ -1,5 +1,7 @@
-//! The driver's clock: passed in, so slicing, deadlines and stale-state checks
-//! run on a fake clock in tests.
+//! The clock, passed in: the robot's drivers slice, wait and judge staleness
+//! on it, and the executor's watchdog measures starvation on it. A simulated
+//! episode runs on the world's simulated time, a test on a [`ManualClock`],
+//! a robot on the [`SystemClock`].
 
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
