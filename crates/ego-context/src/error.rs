@@ -36,6 +36,9 @@ pub enum Error {
         /// Which image.
         origin: String,
     },
+    /// A chat-completions request that cannot be read (the message names the field).
+    #[error("invalid chat request: {0}")]
+    Request(String),
     /// A `data:` URL that is not `data:<mime>;base64,<payload>`.
     #[error("invalid data: URL: {message}: {origin}")]
     DataUrl {

@@ -65,7 +65,9 @@ mod select;
 pub use self::error::{Error, Result};
 pub use self::memory::EpisodeMemory;
 pub use self::openai::{ChatMessage, ChatOptions, ChatRequest, ContentPart, ImageUrl};
-pub use self::pixels::{EncodedImage, ImageOptions, scale_and_encode, target_size};
+pub use self::pixels::{
+    EncodedImage, ImageOptions, decode_image, decode_image_url, scale_and_encode, target_size,
+};
 pub use self::prompt::{DEFAULT_TEMPLATE, IMAGE_PLACEHOLDER, Part, Prompt, Slot};
 pub use self::sample::{HistoryEntry, ImageRef, PreparedImages, RecentEntry, Sample};
 pub use self::select::{HISTORY_LEN, RECENT_LEN, Selection, select_frames};

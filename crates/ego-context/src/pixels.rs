@@ -254,20 +254,53 @@ pub(crate) fn prepare_bytes(
     if format == ImageFormat::Jpeg && target_size(width, height, target_height) == (width, height) {
         return Ok(EncodedImage::new(bytes, width, height));
     }
+    let rgb = decode_probed(&bytes, format, options.max_pixels, origin)?;
+    scale_and_encode(&rgb, target_height, options.jpeg_quality)
+}
+
+/// Decodes encoded image bytes (any format `image` reads) to RGB. The header
+/// is checked against `max_pixels` before any pixel is decoded, and the
+/// decoder may not allocate past that size.
+pub fn decode_image(bytes: &[u8], max_pixels: u64, origin: &str) -> Result<RgbImage> {
+    let (format, width, height) = probe(bytes, origin)?;
+    if u64::from(width) * u64::from(height) > max_pixels {
+        return Err(Error::ImageTooLarge {
+            width,
+            height,
+            limit: max_pixels,
+            origin: origin.into(),
+        });
+    }
+    decode_probed(bytes, format, max_pixels, origin)
+}
+
+/// Decodes an image sent as a `data:<mime>;base64,<payload>` URL, as
+/// [`decode_image`] does: the one `data:` URL decoder (samples, `egoactor
+/// serve`, `generate --messages`).
+pub fn decode_image_url(url: &str, max_pixels: u64, origin: &str) -> Result<RgbImage> {
+    let bytes = decode_data_url(url, origin)?;
+    decode_image(&bytes, max_pixels, origin)
+}
+
+fn decode_probed(
+    bytes: &[u8],
+    format: ImageFormat,
+    max_pixels: u64,
+    origin: &str,
+) -> Result<RgbImage> {
     let decode_err = |message: String| Error::Decode {
         message,
         origin: origin.into(),
     };
-    let mut reader = ImageReader::with_format(Cursor::new(&bytes), format);
+    let mut reader = ImageReader::with_format(Cursor::new(bytes), format);
     let mut limits = image::Limits::default();
     // RGBA16 is the widest decode target of the enabled codecs: 8 bytes a pixel.
-    limits.max_alloc = Some(options.max_pixels.saturating_mul(8).max(1 << 20));
+    limits.max_alloc = Some(max_pixels.saturating_mul(8).max(1 << 20));
     reader.limits(limits);
-    let rgb = reader
+    Ok(reader
         .decode()
         .map_err(|e| decode_err(e.to_string()))?
-        .into_rgb8();
-    scale_and_encode(&rgb, target_height, options.jpeg_quality)
+        .into_rgb8())
 }
 
 /// Splits `data:<mime>[;base64],<payload>` and decodes the base64 payload.

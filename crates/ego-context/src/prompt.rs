@@ -257,7 +257,7 @@ impl Prompt {
             .map(|p| match p {
                 Part::Text(text) => ContentPart::Text { text },
                 Part::Image { image, .. } => ContentPart::ImageUrl {
-                    image_url: ImageUrl(image),
+                    image_url: ImageUrl::Encoded(image),
                 },
             })
             .collect();
@@ -267,9 +267,14 @@ impl Prompt {
                 role: "user".into(),
                 content,
             }],
-            temperature: chat.temperature,
-            max_tokens: chat.max_tokens,
+            temperature: Some(chat.temperature),
+            max_tokens: Some(chat.max_tokens),
+            max_completion_tokens: None,
+            top_p: None,
+            top_k: None,
             seed: chat.seed,
+            n: None,
+            stream: None,
         })
     }
 }

@@ -24,12 +24,12 @@ fn main() {
         "usage: bench_generate MODEL_DIR MESSAGES_JSON NEW_TOKENS RUNS"
     );
     let dir = Path::new(&args[1]);
-    let body: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&args[2]).unwrap()).unwrap();
+    let request = ego_context::ChatRequest::from_json(&std::fs::read(&args[2]).unwrap()).unwrap();
     let new_tokens: usize = args[3].parse().unwrap();
     let runs: usize = args[4].parse().unwrap();
     let base = Path::new(&args[2]).parent().unwrap_or(Path::new("."));
-    let messages = ego_qwen3vl::messages_from_openai(&body, Some(base)).unwrap();
+    let max_pixels = ego_context::ImageOptions::default().max_pixels;
+    let messages = ego_qwen3vl::messages_from_chat(&request, Some(base), max_pixels).unwrap();
     let t0 = Instant::now();
     let load = |cache| {
         let options = LoadOptions {

@@ -51,7 +51,7 @@ pub use self::engine::{
     Engine, FinishReason, GenerateOptions, Generation, GenerationTimings, LoadOptions, Prompt,
 };
 pub use self::error::{Error, Result};
-pub use self::messages::{Content, Message, MessageContent, load_image, messages_from_openai};
+pub use self::messages::{Content, Message, MessageContent, load_image, messages_from_chat};
 pub use self::policy::{NativePolicy, sample_messages};
 pub use self::processor::{ChatTemplate, ImageProcessor, ProcessedImage, resize_bicubic};
 pub use self::vision::VisionFeatures;

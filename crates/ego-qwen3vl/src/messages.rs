@@ -1,10 +1,9 @@
-//! Chat messages for the engine, and their OpenAI chat-completions JSON form
-//! (`{"messages": [...]}` with text and `image_url` parts, data URLs or paths).
+//! Chat messages for the engine, made from the one OpenAI chat-completions request
+//! type ([`ego_context::ChatRequest`]: text and `image_url` parts, data URLs or paths).
 
 use std::path::Path;
 use std::sync::Arc;
 
-use base64::Engine as _;
 use image::RgbImage;
 
 use crate::error::{Error, Result};
@@ -81,101 +80,74 @@ pub(crate) fn template_view(messages: &[Message]) -> (serde_json::Value, Vec<Arc
 }
 
 /// Decodes an image from a `data:` URL or, when `files` is given, a `file://` URL or a
-/// path (relative to `files`). Servers pass `None` so that clients cannot make them read
-/// local files.
-pub fn load_image(url: &str, files: Option<&Path>, index: usize) -> Result<RgbImage> {
+/// path (relative to `files`), refusing images of more than `max_pixels` before decoding
+/// their pixels. Servers pass `None` so that clients cannot make them read local files.
+pub fn load_image(
+    url: &str,
+    files: Option<&Path>,
+    index: usize,
+    max_pixels: u64,
+) -> Result<RgbImage> {
     let bad = |message: String| Error::Image { index, message };
-    let bytes = if let Some(rest) = url.strip_prefix("data:") {
-        let Some((_, data)) = rest.split_once(";base64,") else {
-            return Err(bad("data URL is not base64".into()));
-        };
-        base64::engine::general_purpose::STANDARD
-            .decode(data.trim())
-            .map_err(|e| bad(format!("bad base64: {e}")))?
-    } else if url.starts_with("http://") || url.starts_with("https://") {
+    let origin = format!("image {index}");
+    if url.starts_with("data:") {
+        return ego_context::decode_image_url(url, max_pixels, &origin)
+            .map_err(|e| bad(e.to_string()));
+    }
+    if url.starts_with("http://") || url.starts_with("https://") {
         return Err(bad(format!("remote URLs are not fetched: {url}")));
-    } else {
-        let Some(base) = files else {
-            return Err(bad("only data: URLs are accepted here".into()));
-        };
-        let p = Path::new(url.strip_prefix("file://").unwrap_or(url));
-        let p = if p.is_relative() {
-            base.join(p)
-        } else {
-            p.to_path_buf()
-        };
-        std::fs::read(&p).map_err(|e| bad(format!("cannot read {}: {e}", p.display())))?
+    }
+    let Some(base) = files else {
+        return Err(bad("only data: URLs are accepted here".into()));
     };
-    let img = image::load_from_memory(&bytes).map_err(|e| bad(format!("cannot decode: {e}")))?;
-    Ok(img.to_rgb8())
+    let p = Path::new(url.strip_prefix("file://").unwrap_or(url));
+    let p = if p.is_relative() {
+        base.join(p)
+    } else {
+        p.to_path_buf()
+    };
+    let bytes = std::fs::read(&p).map_err(|e| bad(format!("cannot read {}: {e}", p.display())))?;
+    ego_context::decode_image(&bytes, max_pixels, &p.display().to_string())
+        .map_err(|e| bad(e.to_string()))
 }
 
-/// Messages from an OpenAI chat-completions body (or just `{"messages": [...]}`). Image
-/// parts are `{"type": "image_url", "image_url": {"url": ...}}` (a string `image_url` or
-/// `{"type": "image", "image": ...}` are accepted too); URLs as [`load_image`] takes them,
-/// paths only when `files` names the folder they are relative to.
-pub fn messages_from_openai(
-    body: &serde_json::Value,
+/// The engine's messages of an OpenAI chat-completions request (the one request type,
+/// [`ego_context::ChatRequest`]); image URLs as [`load_image`] takes them, paths only
+/// when `files` names the folder they are relative to.
+pub fn messages_from_chat(
+    request: &ego_context::ChatRequest,
     files: Option<&Path>,
+    max_pixels: u64,
 ) -> Result<Vec<Message>> {
-    let bad = |m: String| Error::Request(m);
-    let list = body
-        .get("messages")
-        .and_then(|m| m.as_array())
-        .ok_or_else(|| bad("\"messages\" must be an array".into()))?;
-    if list.is_empty() {
-        return Err(bad("\"messages\" is empty".into()));
+    if request.messages.is_empty() {
+        return Err(Error::Request("\"messages\" is empty".into()));
     }
     let mut images = 0;
-    let mut out = Vec::with_capacity(list.len());
-    for (i, m) in list.iter().enumerate() {
-        let role = m
-            .get("role")
-            .and_then(|r| r.as_str())
-            .ok_or_else(|| bad(format!("messages[{i}].role must be a string")))?;
-        let content = match m.get("content") {
-            Some(serde_json::Value::String(s)) => MessageContent::Text(s.clone()),
-            Some(serde_json::Value::Array(parts)) => {
-                let mut v = Vec::with_capacity(parts.len());
-                for (j, p) in parts.iter().enumerate() {
-                    let kind = p.get("type").and_then(|t| t.as_str()).unwrap_or("");
-                    match kind {
-                        "text" => {
-                            let t = p.get("text").and_then(|t| t.as_str()).ok_or_else(|| {
-                                bad(format!("messages[{i}].content[{j}].text must be a string"))
-                            })?;
-                            v.push(Content::Text(t.to_string()));
-                        }
-                        "image_url" | "image" => {
-                            let url = p
-                                .get("image_url")
-                                .and_then(|u| u.get("url").or(Some(u)))
-                                .and_then(|u| u.as_str())
-                                .or_else(|| p.get("image").and_then(|u| u.as_str()))
-                                .ok_or_else(|| {
-                                    bad(format!("messages[{i}].content[{j}] has no image URL"))
-                                })?;
-                            v.push(Content::Image(Arc::new(load_image(url, files, images)?)));
-                            images += 1;
-                        }
-                        other => {
-                            return Err(bad(format!(
-                                "messages[{i}].content[{j}].type {other:?} is not supported"
-                            )));
-                        }
-                    }
+    let mut out = Vec::with_capacity(request.messages.len());
+    for m in &request.messages {
+        let mut parts = Vec::with_capacity(m.content.len());
+        for p in &m.content {
+            match (p, p.image_url()) {
+                (ego_context::ContentPart::Text { text }, _) => {
+                    parts.push(Content::Text(text.clone()));
                 }
-                MessageContent::Parts(v)
+                (_, Some(url)) => {
+                    parts.push(Content::Image(Arc::new(load_image(
+                        url, files, images, max_pixels,
+                    )?)));
+                    images += 1;
+                }
+                (_, None) => {}
             }
-            Some(serde_json::Value::Null) | None => MessageContent::Text(String::new()),
-            Some(_) => {
-                return Err(bad(format!(
-                    "messages[{i}].content must be a string or a list of parts"
-                )));
-            }
+        }
+        // A text-only message keeps the plain-string form the chat template expects.
+        let content = match parts.as_slice() {
+            [] => MessageContent::Text(String::new()),
+            [Content::Text(t)] => MessageContent::Text(t.clone()),
+            _ => MessageContent::Parts(parts),
         };
         out.push(Message {
-            role: role.to_string(),
+            role: m.role.clone(),
             content,
         });
     }

@@ -76,10 +76,15 @@ pub fn load(model_dir: &Path, lora: Option<&Path>, cpu: bool) -> anyhow::Result<
 fn read_messages(path: &Path) -> anyhow::Result<Vec<Message>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let body: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let request = ego_context::ChatRequest::from_json(text.as_bytes())
+        .with_context(|| format!("parsing {}", path.display()))?;
     let base = path.parent().unwrap_or(Path::new("."));
-    Ok(ego_qwen3vl::messages_from_openai(&body, Some(base))?)
+    let max_pixels = ego_context::ImageOptions::default().max_pixels;
+    Ok(ego_qwen3vl::messages_from_chat(
+        &request,
+        Some(base),
+        max_pixels,
+    )?)
 }
 
 impl Args {

@@ -51,20 +51,11 @@ fn error(status: u16, kind: &str, message: impl Into<String>) -> Reply {
     }
 }
 
-fn number(body: &Value, key: &str) -> Result<Option<f64>, Reply> {
-    match body.get(key) {
-        None | Some(Value::Null) => Ok(None),
-        Some(v) => v.as_f64().map(Some).ok_or_else(|| {
-            error(
-                400,
-                "invalid_request_error",
-                format!("`{key}` must be a number"),
-            )
-        }),
-    }
-}
-
-fn options(body: &Value, engine: &Engine, limit: usize) -> Result<GenerateOptions, Reply> {
+fn options(
+    req: &ego_context::ChatRequest,
+    engine: &Engine,
+    limit: usize,
+) -> Result<GenerateOptions, Reply> {
     let bad = |m: String| error(400, "invalid_request_error", m);
     let defaults = engine.generation_defaults();
     let mut o = GenerateOptions {
@@ -75,41 +66,33 @@ fn options(body: &Value, engine: &Engine, limit: usize) -> Result<GenerateOption
         },
         ..GenerateOptions::default()
     };
-    let max = number(body, "max_completion_tokens")?.or(number(body, "max_tokens")?);
-    if let Some(m) = max {
-        if !(m >= 1.0 && m.fract() == 0.0 && m <= limit as f64) {
+    if let Some(m) = req.max_completion_tokens.or(req.max_tokens) {
+        if !(1..=limit).contains(&(m as usize)) {
             return Err(bad(format!(
                 "`max_tokens` must be an integer in 1..={limit}"
             )));
         }
         o.max_new_tokens = m as usize;
     }
-    if let Some(t) = number(body, "temperature")? {
+    if let Some(t) = req.temperature {
         if !(0.0..=100.0).contains(&t) {
             return Err(bad("`temperature` must be in [0, 100]".into()));
         }
         o.temperature = t;
     }
-    if let Some(p) = number(body, "top_p")? {
+    if let Some(p) = req.top_p {
         if !(p > 0.0 && p <= 1.0) {
             return Err(bad("`top_p` must be in (0, 1]".into()));
         }
         o.top_p = p;
     }
-    if let Some(k) = number(body, "top_k")? {
-        if !(k >= 0.0 && k.fract() == 0.0) {
-            return Err(bad("`top_k` must be a non-negative integer".into()));
-        }
+    if let Some(k) = req.top_k {
         o.top_k = k as usize;
     }
-    if let Some(s) = number(body, "seed")? {
-        o.seed = s as u64;
+    if let Some(s) = req.seed {
+        o.seed = s;
     }
-    if body
-        .get("n")
-        .and_then(Value::as_u64)
-        .is_some_and(|n| n != 1)
-    {
+    if req.n.is_some_and(|n| n != 1) {
         return Err(bad("only `n` = 1 is supported".into()));
     }
     Ok(o)
@@ -123,38 +106,16 @@ struct ChatRequest {
 }
 
 fn chat_request(engine: &Engine, body: &[u8], limit: usize) -> Result<ChatRequest, Reply> {
-    let body: Value = serde_json::from_slice(body).map_err(|e| {
-        error(
-            400,
-            "invalid_request_error",
-            format!("the body is not JSON: {e}"),
-        )
-    })?;
-    if !body.is_object() {
-        return Err(error(
-            400,
-            "invalid_request_error",
-            "the body must be a JSON object",
-        ));
-    }
-    let options = options(&body, engine, limit)?;
-    let stream = match body.get("stream") {
-        None | Some(Value::Null) => false,
-        Some(Value::Bool(b)) => *b,
-        Some(_) => {
-            return Err(error(
-                400,
-                "invalid_request_error",
-                "`stream` must be a boolean",
-            ));
-        }
-    };
-    let messages = ego_qwen3vl::messages_from_openai(&body, None)
+    let req = ego_context::ChatRequest::from_json(body)
+        .map_err(|e| error(400, "invalid_request_error", e.to_string()))?;
+    let options = options(&req, engine, limit)?;
+    let max_pixels = ego_context::ImageOptions::default().max_pixels;
+    let messages = ego_qwen3vl::messages_from_chat(&req, None, max_pixels)
         .map_err(|e| error(400, "invalid_request_error", e.to_string()))?;
     Ok(ChatRequest {
         messages,
         options,
-        stream,
+        stream: req.stream.unwrap_or(false),
     })
 }
 
