@@ -523,6 +523,8 @@ fn stream(
     stopped: &AtomicBool,
 ) {
     let dt = 1.0 / config.command_hz;
+    // A failing write fails on every 100 Hz tick: say so once a second, with the count.
+    let mut write_warnings = Throttle::new(1.0);
     loop {
         let now = clock.now();
         let sends = {
@@ -538,11 +540,11 @@ fn stream(
         };
         if let Some((low, hands)) = sends {
             if let Err(e) = ep.arm_sdk.write(low, None) {
-                tracing::warn!("arm_sdk write failed: {e:?}");
+                write_warnings.warn(now, &format!("arm_sdk write failed: {e:?}"));
             }
             for (w, h) in ep.hand_cmd.iter().zip(hands) {
                 if let Err(e) = w.write(h, None) {
-                    tracing::warn!("Dex3 command write failed: {e:?}");
+                    write_warnings.warn(now, &format!("Dex3 command write failed: {e:?}"));
                 }
             }
         }
@@ -550,6 +552,43 @@ fn stream(
         clock.sleep((dt - spent).max(0.0));
     }
     stopped.store(true, Ordering::SeqCst);
+}
+
+/// Logs a repeated warning at most once per period, with how many were held back.
+struct Throttle {
+    period_s: f64,
+    last: Option<f64>,
+    held_back: u64,
+}
+
+impl Throttle {
+    fn new(period_s: f64) -> Throttle {
+        Throttle {
+            period_s,
+            last: None,
+            held_back: 0,
+        }
+    }
+
+    /// Whether a warning at `now` is logged (it is, then, with the count held back).
+    fn warn(&mut self, now: f64, message: &str) -> bool {
+        if self.last.is_some_and(|t| now - t < self.period_s) {
+            self.held_back += 1;
+            return false;
+        }
+        if self.held_back > 0 {
+            tracing::warn!(
+                held_back = self.held_back,
+                "{message} (and {} more)",
+                self.held_back
+            );
+        } else {
+            tracing::warn!("{message}");
+        }
+        self.last = Some(now);
+        self.held_back = 0;
+        true
+    }
 }
 
 /// One engaged tick: checks, the next commands, and the messages to send.
@@ -664,6 +703,16 @@ fn hand_cmds(s: &Shared, c: &ArmConfig) -> [HandCmd; 2] {
 mod tests {
     use super::*;
     use std::collections::BTreeMap;
+
+    #[test]
+    fn a_fault_on_every_tick_is_logged_once_a_second() {
+        // Regression: a failing arm_sdk write logged a warning 100 times a second.
+        let mut t = Throttle::new(1.0);
+        let logged = (0..300)
+            .filter(|k| t.warn(f64::from(*k) * 0.01, "write failed"))
+            .count();
+        assert_eq!(logged, 3, "3 s of 100 Hz failures");
+    }
 
     fn chunk(rows: usize, value: f64) -> ActionChunk {
         let mut parts = BTreeMap::new();

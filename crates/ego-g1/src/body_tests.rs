@@ -36,7 +36,8 @@ fn starts_disarmed_and_sends_nothing() {
     let (rec, clock) = (Recorder::new(), ManualClock::new());
     let mut b = body(&rec, &clock);
     let e = b.command(&seg(0.2, 0.0, 1.0)).unwrap_err();
-    assert!(e.to_string().contains("disarmed"), "{e}");
+    let e = ego_runtime::error_chain(&e);
+    assert!(e.contains("disarmed"), "{e}");
     b.stop(&StopCause::PlanDone).unwrap();
     assert!(rec.sent().is_empty());
 }
@@ -76,7 +77,8 @@ fn a_failed_rpc_stops_and_reports() {
     b.enable().unwrap();
     rec.script([Scripted::Code(0), Scripted::Code(7302)]);
     let e = b.command(&seg(0.3, 0.0, 1.0)).unwrap_err();
-    assert!(e.to_string().contains("7302"), "{e}");
+    let e = ego_runtime::error_chain(&e);
+    assert!(e.contains("7302"), "{e}");
     let sent = rec.sent();
     let last = sent.last().unwrap();
     assert_eq!(last.api_id, API_SET_VELOCITY);
@@ -95,7 +97,8 @@ fn a_silent_robot_is_a_stale_state() {
     clock.advance(2.0);
     rec.script([Scripted::Silent]);
     let e = b.command(&seg(0.3, 0.0, 1.0)).unwrap_err();
-    assert!(e.to_string().contains("stale robot state"), "{e}");
+    let e = ego_runtime::error_chain(&e);
+    assert!(e.contains("stale robot state"), "{e}");
     assert_eq!(
         rec.sent().last().unwrap().parameter["velocity"],
         serde_json::json!([0.0, 0.0, 0.0])

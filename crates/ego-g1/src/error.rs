@@ -140,7 +140,7 @@ impl From<Error> for ego_runtime::Error {
         };
         ego_runtime::Error::Driver {
             component,
-            message: e.to_string(),
+            source: Box::new(e),
         }
     }
 }

@@ -45,7 +45,7 @@ fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
     let err = loop {
         match cam.capture() {
             Ok(_) => std::thread::sleep(Duration::from_millis(50)),
-            Err(e) => break e.to_string(),
+            Err(e) => break ego_runtime::error_chain(&e),
         }
         assert!(t.elapsed() < Duration::from_secs(5), "never went stale");
     };

@@ -187,7 +187,7 @@ fn a_silent_standin_stops_the_body_and_reports() {
         return;
     };
     let mut b = body(connect(22, &["sport"]));
-    let e = walk_until_error(&mut b).to_string();
+    let e = ego_runtime::error_chain(&walk_until_error(&mut b));
     assert!(e.contains("no reply within"), "{e}");
     let log = peer.wait_entries(5);
     let last = log.last().unwrap();
@@ -214,7 +214,7 @@ fn a_failing_standin_stops_the_body_and_reports() {
         return;
     };
     let mut b = body(connect(23, &["sport"]));
-    let e = walk_until_error(&mut b).to_string();
+    let e = ego_runtime::error_chain(&walk_until_error(&mut b));
     assert!(e.contains("code 7302"), "{e}");
     let log = peer.wait_entries(5);
     assert_eq!(

@@ -68,12 +68,13 @@ pub enum Error {
         source: ego_action::ParseError,
     },
     /// An in-process model (the native engine) failed while deciding.
-    #[error("model {model} failed: {message}")]
+    #[error("model {model} failed")]
     Engine {
         /// The model's name.
         model: String,
-        /// What went wrong, as the engine reported it.
-        message: String,
+        /// The engine's error, with its chain.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A file a policy reads (a replay log) that cannot be read.
     #[error("cannot read {path}: {source}")]

@@ -60,14 +60,14 @@ impl NativePolicy {
     pub fn messages(&self, sample: &Sample) -> ego_policy::Result<Vec<Message>> {
         sample_messages(sample, &self.prompt, &self.images).map_err(|e| match e {
             Error::Context(c) => ego_policy::Error::Context(c),
-            other => self.failure(other.to_string()),
+            other => self.failure(other),
         })
     }
 
-    fn failure(&self, message: String) -> ego_policy::Error {
+    fn failure(&self, e: Error) -> ego_policy::Error {
         ego_policy::Error::Engine {
             model: self.engine.name().to_string(),
-            message,
+            source: Box::new(e),
         }
     }
 }
@@ -122,7 +122,7 @@ impl Policy for NativePolicy {
         let g = self
             .engine
             .generate(&messages, &options)
-            .map_err(|e| self.failure(e.to_string()))?;
+            .map_err(|e| self.failure(e))?;
         Ok(Decision::from_text(
             self.engine.name(),
             g.text,

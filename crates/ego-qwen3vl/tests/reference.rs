@@ -362,8 +362,9 @@ fn native_policy_reports_engine_failures_as_engine_errors() {
     };
     let mut policy = ego_qwen3vl::NativePolicy::new(engine(false), options);
     match policy.decide(&sample) {
-        Err(ego_policy::Error::Engine { model, message }) => {
+        Err(ego_policy::Error::Engine { model, source }) => {
             assert_eq!(model, "tiny");
+            let message = source.to_string();
             assert!(message.contains("temperature"), "{message}");
         }
         other => panic!("expected an engine error, got {other:?}"),

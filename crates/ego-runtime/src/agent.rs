@@ -11,7 +11,7 @@ use ego_policy::{Decision, Policy};
 use serde::{Deserialize, Serialize};
 
 use crate::budget::Truncation;
-use crate::error::{Error, Result, check_range};
+use crate::error::{Error, Result, check_range, error_chain};
 use crate::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 use crate::segment::Segment;
 use crate::stop::StopCause;
@@ -196,7 +196,7 @@ impl PolicyWorker {
         }
         match self.answers.recv_timeout(timeout) {
             Ok(Ok(d)) => Ok(d),
-            Ok(Err(e)) => Err(StopCause::PolicyError(e.to_string())),
+            Ok(Err(e)) => Err(StopCause::PolicyError(error_chain(&e))),
             Err(RecvTimeoutError::Timeout) => {
                 self.busy = true;
                 Err(StopCause::PolicyTimeout)
@@ -290,7 +290,10 @@ impl Agent {
                     // Stop first, whatever failed; a failing stop is recorded too.
                     let cause = match io.body.stop(&cause) {
                         Ok(()) => cause,
-                        Err(e) => StopCause::Fault(format!("{cause}; and the stop failed: {e}")),
+                        Err(e) => StopCause::Fault(format!(
+                            "{cause}; and the stop failed: {}",
+                            error_chain(&e)
+                        )),
                     };
                     let mut record = *record;
                     record.stop = Some(cause.clone());
@@ -304,7 +307,10 @@ impl Agent {
         if end == StopCause::StepLimit
             && let Err(e) = io.body.stop(&StopCause::StepLimit)
         {
-            end = StopCause::Fault(format!("step limit; and the stop failed: {e}"));
+            end = StopCause::Fault(format!(
+                "step limit; and the stop failed: {}",
+                error_chain(&e)
+            ));
         }
         match &end {
             StopCause::PolicyStop | StopCause::TerminalAction | StopCause::StepLimit => {
@@ -350,8 +356,8 @@ impl Agent {
             stop: None,
             timings: StepTimings::default(),
         };
-        let fault = |rec: &StepRecord, e: &dyn std::fmt::Display| {
-            (Box::new(rec.clone()), StopCause::Fault(e.to_string()))
+        let fault = |rec: &StepRecord, e: &(dyn std::error::Error + 'static)| {
+            (Box::new(rec.clone()), StopCause::Fault(error_chain(e)))
         };
 
         let t = Instant::now();

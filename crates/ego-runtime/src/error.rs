@@ -21,13 +21,15 @@ pub enum Error {
         /// Its value.
         value: f64,
     },
-    /// A body, head, camera or skill driver failed.
-    #[error("{component} failed: {message}")]
+    /// A body, head, camera or skill driver failed; `source` is the driver's
+    /// own error, with its chain.
+    #[error("{component} failed")]
     Driver {
         /// Which part: `body`, `head`, `camera`, `skills`.
         component: &'static str,
-        /// What went wrong.
-        message: String,
+        /// The driver's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A camera frame too old to act on.
     #[error("stale camera frame {frame_id}: {age_s:.3} s old (limit {limit_s:.3} s)")]
@@ -59,6 +61,23 @@ pub enum Error {
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// An error with its sources, `outer: inner: innermost`, for the records
+/// (`StopCause`, `steps.jsonl`) that keep errors as text.
+pub fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut out = e.to_string();
+    let mut next = e.source();
+    while let Some(s) = next {
+        let text = s.to_string();
+        // Some errors print their source in their own message: say it once.
+        if !out.ends_with(&text) {
+            out.push_str(": ");
+            out.push_str(&text);
+        }
+        next = s.source();
+    }
+    out
+}
+
 /// `Ok` when `value` is finite and within `[min, max]`.
 pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -> Result<()> {
     if value.is_finite() && (min..=max).contains(&value) {
@@ -70,5 +89,26 @@ pub(crate) fn check_range(field: &'static str, value: f64, min: f64, max: f64) -
             min,
             max,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn driver_errors_keep_their_source_and_the_records_their_chain() {
+        let io = std::io::Error::other("RPC 7105 unanswered within 0.25 s");
+        let e = Error::Driver {
+            component: "body",
+            source: Box::new(io),
+        };
+        assert_eq!(e.to_string(), "body failed");
+        let source = std::error::Error::source(&e).map(ToString::to_string);
+        assert_eq!(source.as_deref(), Some("RPC 7105 unanswered within 0.25 s"));
+        assert_eq!(
+            error_chain(&e),
+            "body failed: RPC 7105 unanswered within 0.25 s"
+        );
     }
 }

@@ -31,7 +31,7 @@ mod watchdog;
 pub use self::agent::{Agent, AgentConfig, AgentIo, EpisodeRecord, StepRecord, StepTimings};
 pub use self::budget::{BudgetLimit, Budgeted, DecisionBudget, Truncation};
 pub use self::clock::{Clock, ManualClock, SystemClock};
-pub use self::error::{Error, Result};
+pub use self::error::{Error, Result, error_chain};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
 pub use self::safety::{Ramp, SafetyLimits, profile};
