@@ -130,7 +130,7 @@ pub fn run_episode_with(
         record
             .steps
             .iter()
-            .map(|s: &StepRecord| [s.pose_after.x, s.pose_after.y]),
+            .map(|s: &StepRecord| [s.pose_after.pose_in_odom.x, s.pose_after.pose_in_odom.y]),
     );
     let outcome = EpisodeOutcome {
         id: format!("{}-run{run}", episode.id),

@@ -6,14 +6,13 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use ego_runtime::{Body, CommandOutcome, Odometry, Segment, StopCause, StopHandle};
+use ego_runtime::{Body, Clock, CommandOutcome, Odometry, Pose, Segment, StopCause, StopHandle};
 use serde::{Deserialize, Serialize};
 
 use crate::api::{FSM_DAMP, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
 use crate::error::{Error, Result};
 use crate::head::Head;
 use crate::rpc::{Rpc, call_ok};
-use ego_runtime::Clock;
 
 /// Body settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -241,11 +240,10 @@ impl G1Body {
         e
     }
 
+    /// Dead reckoning of the commanded velocities (see `ego_runtime::pose` for
+    /// the odometry frame); yaw stays wrapped.
     fn integrate(&mut self, s: &Segment, dt: f64) {
-        let (c, sn) = (self.odo.yaw.cos(), self.odo.yaw.sin());
-        self.odo.x += (s.vx * c - s.vy * sn) * dt;
-        self.odo.y += (s.vx * sn + s.vy * c) * dt;
-        self.odo.yaw += s.wz * dt;
+        self.odo.pose_in_odom = self.odo.pose_in_odom.advanced(s.vx, s.vy, s.wz, dt);
     }
 
     fn run(&mut self, s: &Segment) -> Result<CommandOutcome> {
@@ -347,9 +345,11 @@ impl Body for G1Body {
     /// pose); head pitch from the head.
     fn odometry(&mut self) -> ego_runtime::Result<Odometry> {
         Ok(Odometry {
-            pitch: self.head.pitch(),
+            pose_in_odom: Pose {
+                pitch: self.head.pitch(),
+                ..self.odo.pose_in_odom
+            },
             t: self.clock.now(),
-            ..self.odo
         })
     }
 

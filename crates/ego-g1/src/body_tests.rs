@@ -67,7 +67,7 @@ fn a_segment_is_sliced_into_finite_set_velocity_requests() {
         serde_json::json!({"velocity": [0.0, 0.0, 0.0], "duration": 1.0})
     );
     let odo = b.odometry().unwrap();
-    assert!(odo.x > 0.1 && odo.yaw > 0.03);
+    assert!(odo.pose_in_odom.x > 0.1 && odo.pose_in_odom.yaw > 0.03);
 }
 
 #[test]
@@ -162,4 +162,20 @@ fn dropping_an_armed_body_disarms_it_with_stop_move() {
         rec.sent().is_empty(),
         "a disarmed body sends nothing on drop"
     );
+}
+
+#[test]
+fn odometry_is_dead_reckoned_with_its_yaw_wrapped() {
+    // Regression: the G1's odometry yaw grew without bound over turns.
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock);
+    b.enable().unwrap();
+    // 0.3 rad/s for 25 s: 7.5 rad, more than a full turn.
+    b.command(&seg(0.0, 0.3, 25.0)).unwrap();
+    let yaw = b.odometry().unwrap().pose_in_odom.yaw;
+    assert!(
+        yaw > -std::f64::consts::PI && yaw <= std::f64::consts::PI,
+        "{yaw}"
+    );
+    assert!((yaw - ego_runtime::wrap_angle(7.5)).abs() < 1e-6, "{yaw}");
 }

@@ -503,7 +503,7 @@ mod tests {
         assert_eq!(r.end, StopCause::TerminalAction);
         assert_eq!(r.final_nla(), "Say hi to the man");
         assert_eq!(r.steps[0].actions, ["Move forward 0.50 meters"]);
-        assert!((r.steps[0].pose_after.x - 0.5).abs() < 0.02);
+        assert!((r.steps[0].pose_after.pose_in_odom.x - 0.5).abs() < 0.02);
         assert_eq!(r.steps[1].frame_id, 2);
         assert_eq!(body.stops.last(), Some(&StopCause::TerminalAction));
     }

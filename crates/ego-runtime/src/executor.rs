@@ -392,13 +392,17 @@ mod tests {
     fn ramped_execution_keeps_the_planned_displacement() {
         let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
         run("Move forward 2.0 meters", &mut body, &mut skills);
-        assert!((body.odo.x - 2.0).abs() < 0.02, "x = {}", body.odo.x);
+        assert!(
+            (body.odo.pose_in_odom.x - 2.0).abs() < 0.02,
+            "x = {}",
+            body.odo.pose_in_odom.x
+        );
         let (mut body, mut skills) = (RecordingBody::default(), RecordingSkills::default());
         run("Turn left 90 degrees", &mut body, &mut skills);
         assert!(
-            (body.odo.yaw - std::f64::consts::FRAC_PI_2).abs() < 0.02,
+            (body.odo.pose_in_odom.yaw - std::f64::consts::FRAC_PI_2).abs() < 0.02,
             "yaw = {}",
-            body.odo.yaw
+            body.odo.pose_in_odom.yaw
         );
     }
 

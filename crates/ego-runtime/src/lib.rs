@@ -18,6 +18,7 @@ mod clock;
 mod error;
 mod executor;
 mod planner;
+pub mod pose;
 #[cfg(test)]
 mod proptests;
 mod safety;
@@ -34,6 +35,7 @@ pub use self::clock::{Clock, ManualClock, SystemClock};
 pub use self::error::{Error, Result, error_chain};
 pub use self::executor::{Drive, ExecutionReport, Executor, ExecutorConfig, SkillRecord};
 pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
+pub use self::pose::{Pose, wrap_angle};
 pub use self::safety::{Ramp, SafetyLimits, profile};
 pub use self::segment::Segment;
 pub use self::stop::{StopCause, StopHandle};

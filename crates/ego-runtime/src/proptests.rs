@@ -168,7 +168,7 @@ proptest! {
         let commanded: f64 = body.commands.iter().map(|c| c.duration).sum();
         prop_assert!(commanded <= max_seconds + ramps * segments as f64 + 1e-6,
             "{commanded} s commanded for a budget of {max_seconds} s");
-        let walked = body.odo.x.hypot(body.odo.y);
+        let walked = body.odo.pose_in_odom.x.hypot(body.odo.pose_in_odom.y);
         prop_assert!(walked <= max_meters + 0.05, "walked {walked} m > {max_meters}");
         prop_assert_eq!(report.truncation.is_some(), executed.len() < actions.len()
             || executed.iter().zip(&actions).any(|(a, b)| a != b));

@@ -47,10 +47,7 @@ impl Body for RecordingBody {
                 ..CommandOutcome::default()
             });
         }
-        let (c, s_) = (self.odo.yaw.cos(), self.odo.yaw.sin());
-        self.odo.x += (s.vx * c - s.vy * s_) * s.duration;
-        self.odo.y += (s.vx * s_ + s.vy * c) * s.duration;
-        self.odo.yaw += s.wz * s.duration;
+        self.odo.pose_in_odom = self.odo.pose_in_odom.advanced(s.vx, s.vy, s.wz, s.duration);
         self.odo.t += s.duration;
         *self.clock.lock().unwrap() = self.odo.t;
         Ok(CommandOutcome {

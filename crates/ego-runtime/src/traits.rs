@@ -8,25 +8,59 @@ use ego_action::{Interaction, Manipulation, Speech};
 use image::RgbImage;
 
 use crate::error::Result;
+use crate::pose::Pose;
 use crate::segment::Segment;
 use crate::stop::{StopCause, StopHandle};
 
-/// Where the body believes it is (odometry frame: x forward at start, z up,
-/// yaw counter-clockwise), with the time of the reading.
+/// Where the body believes it is, in its odometry frame (see [`crate::pose`]
+/// for the frames), with the time of the reading. Its JSON form is flat:
+/// `{"x","y","yaw","height","pitch","t"}`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(from = "OdometryJson", into = "OdometryJson")]
 pub struct Odometry {
-    /// Position, metres.
-    pub x: f64,
-    /// Position, metres.
-    pub y: f64,
-    /// Heading, radians.
-    pub yaw: f64,
-    /// Body height offset from standing, metres (≤ 0 when crouched).
-    pub height: f64,
-    /// Head pitch, radians (positive up).
-    pub pitch: f64,
+    /// The pose in the body's odometry frame.
+    pub pose_in_odom: Pose,
     /// Time of the reading, seconds on the body's clock.
     pub t: f64,
+}
+
+#[derive(Clone, Copy, serde::Serialize, serde::Deserialize)]
+struct OdometryJson {
+    x: f64,
+    y: f64,
+    yaw: f64,
+    height: f64,
+    pitch: f64,
+    t: f64,
+}
+
+impl From<OdometryJson> for Odometry {
+    fn from(j: OdometryJson) -> Odometry {
+        Odometry {
+            pose_in_odom: Pose {
+                x: j.x,
+                y: j.y,
+                yaw: j.yaw,
+                pitch: j.pitch,
+                height: j.height,
+            },
+            t: j.t,
+        }
+    }
+}
+
+impl From<Odometry> for OdometryJson {
+    fn from(o: Odometry) -> OdometryJson {
+        let p = o.pose_in_odom;
+        OdometryJson {
+            x: p.x,
+            y: p.y,
+            yaw: p.yaw,
+            height: p.height,
+            pitch: p.pitch,
+            t: o.t,
+        }
+    }
 }
 
 /// What happened while a velocity command was held.

@@ -167,14 +167,10 @@ impl Body for SimBody {
     }
 
     fn odometry(&mut self) -> ego_runtime::Result<Odometry> {
+        // The simulated body knows where it is: its odometry frame is the world frame.
         let w = lock(&self.world);
-        let p = w.pose();
         Ok(Odometry {
-            x: p.x,
-            y: p.y,
-            yaw: p.yaw,
-            height: p.height,
-            pitch: p.pitch,
+            pose_in_odom: w.pose(),
             t: w.time(),
         })
     }

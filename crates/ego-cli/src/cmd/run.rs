@@ -66,7 +66,7 @@ impl Args {
             } else {
                 s.actions.join("; ")
             };
-            let p = s.pose_after;
+            let p = s.pose_after.pose_in_odom;
             let events: Vec<String> = s
                 .events
                 .iter()
