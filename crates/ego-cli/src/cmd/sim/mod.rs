@@ -1,5 +1,9 @@
 //! `egoactor sim`: the CPU simulator from the command line.
 
+mod episodes;
+mod render;
+mod replay;
+
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
@@ -9,11 +13,11 @@ use ego_sim::{Episode, Pose, Scene, Suite, generate_episode};
 #[derive(clap::Subcommand)]
 pub enum Args {
     /// Render the head camera's view at a pose to a PNG.
-    Render(super::sim_render::Args),
+    Render(render::Args),
     /// Execute action text from a start pose and print the final state.
-    Replay(super::sim_replay::Args),
+    Replay(replay::Args),
     /// Print generated episodes of a suite.
-    Episodes(super::sim_episodes::Args),
+    Episodes(episodes::Args),
 }
 
 impl Args {

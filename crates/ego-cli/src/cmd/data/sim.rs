@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use ego_data::{SimConfig, build_sim};
 use ego_eval::parse_suites;
 
-use super::data::{Bar, report};
-use super::episode_args::{AgentArgs, PolicyArgs};
+use super::{Bar, report};
+use crate::cmd::episode_args::{AgentArgs, PolicyArgs};
 
 /// Runs the oracle on generated episodes and writes a sample per decision step.
 #[derive(clap::Args, Debug)]

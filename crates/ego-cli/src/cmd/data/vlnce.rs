@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use ego_data::{VlnceConfig, build_vlnce};
 
-use super::data::{Bar, report};
+use super::{Bar, report};
 
 /// Merges pairs of ground-truth actions (seeded perturbations), appends the
 /// stop, and cuts sliding windows of three recent pairs.

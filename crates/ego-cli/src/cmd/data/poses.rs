@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use ego_data::{PosesConfig, build_poses};
 
-use super::data::{Bar, report};
+use super::{Bar, report};
 
 /// Reads a TUM (or KITTI) trajectory off into actions every `--interval`
 /// seconds (5 degrees / 0.1 m thresholds, opposite motions cancel) and ends

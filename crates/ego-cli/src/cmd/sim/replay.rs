@@ -6,8 +6,8 @@ use anyhow::Context;
 use ego_runtime::{Executor, ExecutorConfig, MotionMode, PlannerConfig, StopCause};
 use ego_sim::{NoiseMode, SimIo, World, WorldOptions, lock};
 
-use super::bounds::in_range;
 use crate::ExitError;
+use crate::cmd::bounds::in_range;
 
 /// Executes the actions from a start pose through the runtime's executor
 /// (safety clamp, ramps, watchdog; stopping at `Stop and no action`): each run
@@ -48,9 +48,9 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let (scene, episode) = super::sim::load_scene(&self.scene)?;
+        let (scene, episode) = super::load_scene(&self.scene)?;
         let start = match (&self.start, &episode) {
-            (Some(p), _) => super::sim::parse_pose(p)?,
+            (Some(p), _) => super::parse_pose(p)?,
             (None, Some(e)) => e.start,
             (None, None) => anyhow::bail!("--start is required for a scene file"),
         };

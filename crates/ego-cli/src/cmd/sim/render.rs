@@ -27,13 +27,13 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let (scene, episode) = super::sim::load_scene(&self.scene)?;
+        let (scene, episode) = super::load_scene(&self.scene)?;
         let pose = match (&self.pose, &episode) {
-            (Some(p), _) => super::sim::parse_pose(p)?,
+            (Some(p), _) => super::parse_pose(p)?,
             (None, Some(e)) => e.start,
             (None, None) => anyhow::bail!("--pose is required for a scene file"),
         };
-        let (w, h) = super::sim::parse_size(&self.size)?;
+        let (w, h) = super::parse_size(&self.size)?;
         let camera = Camera::new(w, h, self.hfov)?;
         let body = BodyConfig::default();
         let mut pose = pose;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use ego_data::{EgoTaskQaConfig, build_egotaskqa};
 
-use super::data::{Bar, report};
+use super::{Bar, report};
 
 /// Three adjacent actions per instruction, recent frames at stride 5, ten
 /// history frames from the instruction start, manipulation and stop targets

@@ -1,5 +1,11 @@
 //! `egoactor data`: build EgoActing datasets and export them for trainers.
 
+mod egotaskqa;
+mod export;
+mod poses;
+mod sim;
+mod vlnce;
+
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use ego_data::{Manifest, Progress};
@@ -9,17 +15,17 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[derive(clap::Subcommand)]
 pub enum Args {
     /// Simulator demonstrations: the oracle drives; one sample per decision step.
-    Sim(super::data_sim::SimArgs),
+    Sim(sim::SimArgs),
     /// On-policy data: any policy drives; every visited state is labelled by the oracle.
-    Dagger(super::data_sim::DaggerArgs),
+    Dagger(sim::DaggerArgs),
     /// A camera-pose trajectory (TUM or KITTI) read off into movement actions.
-    Poses(super::data_poses::Args),
+    Poses(poses::Args),
     /// EgoTaskQA action intervals, as the paper's appendix.
-    Egotaskqa(super::data_egotaskqa::Args),
+    Egotaskqa(egotaskqa::Args),
     /// VLN-CE R2R episodes and ground-truth actions.
-    Vlnce(super::data_vlnce::Args),
+    Vlnce(vlnce::Args),
     /// Export a dataset folder for LLaMA-Factory, ms-swift or Qwen-VL finetuning.
-    Export(super::data_export::Args),
+    Export(export::Args),
 }
 
 impl Args {
