@@ -54,8 +54,12 @@ impl Watchdog {
                 if !s.armed.load(Ordering::SeqCst) {
                     continue;
                 }
+                // The time first, then the last feed: a feed in between makes the
+                // difference negative. The other order reads a stale feed against a
+                // newer time, and simulated time runs far ahead of this thread.
+                let now = s.now();
                 let last = *s.last_feed.lock().unwrap_or_else(PoisonError::into_inner);
-                if s.now() - last > period_s && !s.fired.swap(true, Ordering::SeqCst) {
+                if now - last > period_s && !s.fired.swap(true, Ordering::SeqCst) {
                     s.armed.store(false, Ordering::SeqCst);
                     stop.raise(StopCause::Watchdog);
                 }
@@ -141,6 +145,30 @@ mod tests {
         std::thread::sleep(Duration::from_millis(100));
         assert!(!stop.is_raised());
         drop(w);
+    }
+
+    #[test]
+    fn regression_a_fast_simulated_clock_fed_in_time_never_trips_it() {
+        // Found by the determinism test: the thread read the last feed, then the
+        // time, and simulated time had run on in between.
+        let stop = StopHandle::new();
+        let clock = ManualClock::new();
+        let w = Watchdog::start(
+            Duration::from_millis(500),
+            stop.clone(),
+            Arc::new(clock.clone()),
+        );
+        w.arm();
+        let t = std::time::Instant::now();
+        while t.elapsed() < Duration::from_millis(600) {
+            // 0.4 s of clock time between feeds: within the 0.5 s period.
+            w.feed();
+            clock.advance(0.4);
+        }
+        assert!(
+            !stop.is_raised(),
+            "fired though fed every 0.4 s of clock time"
+        );
     }
 
     #[test]
