@@ -5,27 +5,16 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
-const TMP_SUFFIX: &str = ".egodata-tmp";
-
-fn tmp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}{TMP_SUFFIX}"))
-}
-
-/// Writes `bytes` to `path` through a temporary file beside it, so a reader
-/// (or a resumed build) never sees half a file.
+/// Writes `bytes` to `path` atomically (`ego_context::write_atomic`, the
+/// workspace's one), making its folder first, so a reader (or a resumed build)
+/// never sees half a file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent()
         && !dir.as_os_str().is_empty()
     {
         std::fs::create_dir_all(dir).map_err(|e| Error::io("create folder", dir, e))?;
     }
-    let tmp = tmp_path(path);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io("write", &tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io("rename into place", path, e))
+    ego_context::write_atomic(path, bytes).map_err(|e| Error::io("write", path, e))
 }
 
 /// Removes the temp files of [`write_atomic`] under `dir` (a build killed
@@ -43,7 +32,7 @@ pub(crate) fn remove_stale_temps(dir: &Path) -> Result<usize> {
             removed += remove_stale_temps(&path)?;
         } else if path
             .file_name()
-            .is_some_and(|n| n.to_string_lossy().ends_with(TMP_SUFFIX))
+            .is_some_and(|n| n.to_string_lossy().ends_with(ego_context::TEMP_SUFFIX))
         {
             std::fs::remove_file(&path).map_err(|e| Error::io("remove", &path, e))?;
             removed += 1;
@@ -116,8 +105,11 @@ mod tests {
         write_atomic(&p, b"{}").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"{}");
         assert_eq!(remove_stale_temps(dir.path()).unwrap(), 0);
-        std::fs::write(tmp_path(&p), b"half").unwrap();
+        let tmp = dir
+            .path()
+            .join(format!("a/.b.json.x1y2z3{}", ego_context::TEMP_SUFFIX));
+        std::fs::write(&tmp, b"half").unwrap();
         assert_eq!(remove_stale_temps(dir.path()).unwrap(), 1);
-        assert!(!tmp_path(&p).exists());
+        assert!(!tmp.exists());
     }
 }

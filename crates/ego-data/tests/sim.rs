@@ -94,7 +94,10 @@ fn resume_after_a_kill_midway_ends_identical() {
     assert!(e.contains("did not finish"), "{e}");
     // a write cut off by the kill
     std::fs::write(
-        dir.path().join(".shard-00001.jsonl.egodata-tmp"),
+        dir.path().join(format!(
+            ".shard-00001.jsonl.a1b2c3{}",
+            ego_context::TEMP_SUFFIX
+        )),
         b"{\"half",
     )
     .unwrap();
