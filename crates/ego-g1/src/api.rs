@@ -5,48 +5,50 @@ use serde_json::{Value, json};
 
 /// The locomotion service. unitree_sdk2 (C++) names it `sport`; some
 /// unitree_sdk2_python versions name it `loco`, so it is configurable.
-pub const SPORT_SERVICE: &str = "sport";
+pub(crate) const SPORT_SERVICE: &str = "sport";
 /// The arm action service.
-pub const ARM_SERVICE: &str = "arm";
+pub(crate) const ARM_SERVICE: &str = "arm";
 /// The voice (audio) service.
-pub const VOICE_SERVICE: &str = "voice";
+pub(crate) const VOICE_SERVICE: &str = "voice";
 
 /// Loco: read the FSM id.
-pub const API_GET_FSM_ID: i64 = 7001;
+pub(crate) const API_GET_FSM_ID: i64 = 7001;
 /// Loco: set the FSM id, `{"data": id}`.
-pub const API_SET_FSM_ID: i64 = 7101;
+pub(crate) const API_SET_FSM_ID: i64 = 7101;
 /// Loco: set the stand height, `{"data": h}`.
-pub const API_SET_STAND_HEIGHT: i64 = 7104;
+#[allow(dead_code)] // the SDK's id, named here; stand height is not sent yet (README)
+pub(crate) const API_SET_STAND_HEIGHT: i64 = 7104;
 /// Loco: velocity for a duration, `{"velocity": [vx, vy, omega], "duration": s}`.
-pub const API_SET_VELOCITY: i64 = 7105;
+pub(crate) const API_SET_VELOCITY: i64 = 7105;
 /// Loco: arm task, `{"data": id}` (0 wave hand, 1 wave and turn, 2/3 shake hand start/end).
-pub const API_SET_ARM_TASK: i64 = 7106;
+pub(crate) const API_SET_ARM_TASK: i64 = 7106;
 /// Arm: run a preset action, `{"action_id": id}`.
-pub const API_ARM_EXECUTE_ACTION: i64 = 7106;
+pub(crate) const API_ARM_EXECUTE_ACTION: i64 = 7106;
 /// Voice: text to speech, `{"index", "speaker_id", "text"}`.
-pub const API_VOICE_TTS: i64 = 1001;
+pub(crate) const API_VOICE_TTS: i64 = 1001;
 
 /// FSM: zero torque (limp).
-pub const FSM_ZERO_TORQUE: i64 = 0;
+#[allow(dead_code)] // the SDK's id, named beside the others; never sent
+pub(crate) const FSM_ZERO_TORQUE: i64 = 0;
 /// FSM: damp (the emergency stop: joints damped, the robot sinks).
-pub const FSM_DAMP: i64 = 1;
+pub(crate) const FSM_DAMP: i64 = 1;
 /// FSM: stand up.
-pub const FSM_STAND_UP: i64 = 4;
+pub(crate) const FSM_STAND_UP: i64 = 4;
 /// FSM: start (the walking controller).
-pub const FSM_START: i64 = 500;
+pub(crate) const FSM_START: i64 = 500;
 
 /// Arm preset: wave at face height.
-pub const ARM_FACE_WAVE: i64 = 25;
+pub(crate) const ARM_FACE_WAVE: i64 = 25;
 /// Arm preset: high wave.
-pub const ARM_HIGH_WAVE: i64 = 26;
+pub(crate) const ARM_HIGH_WAVE: i64 = 26;
 /// Arm preset: shake hand (holds until released).
-pub const ARM_SHAKE_HAND: i64 = 27;
+pub(crate) const ARM_SHAKE_HAND: i64 = 27;
 /// Arm preset: release the arm.
-pub const ARM_RELEASE: i64 = 99;
+pub(crate) const ARM_RELEASE: i64 = 99;
 
 /// What a status code means (unitree_sdk2's `rpc/internal` and the arm
 /// action errors).
-pub fn status_meaning(code: i32) -> &'static str {
+pub(crate) fn status_meaning(code: i32) -> &'static str {
     match code {
         0 => "ok",
         3001 => "unknown error",
@@ -116,12 +118,12 @@ impl RpcRequest {
 }
 
 /// `rt/api/<service>/request`.
-pub fn request_topic(service: &str) -> String {
+pub(crate) fn request_topic(service: &str) -> String {
     format!("rt/api/{service}/request")
 }
 
 /// `rt/api/<service>/response`.
-pub fn response_topic(service: &str) -> String {
+pub(crate) fn response_topic(service: &str) -> String {
     format!("rt/api/{service}/response")
 }
 

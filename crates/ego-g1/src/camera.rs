@@ -14,7 +14,7 @@ use ego_runtime::Clock;
 
 /// A message of the image server, split.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ImageMessage<'a> {
+pub(crate) struct ImageMessage<'a> {
     /// The sender's timestamp, seconds on its clock, if sent.
     pub sender_t: Option<f64>,
     /// The sender's frame id, if sent.
@@ -26,7 +26,7 @@ pub struct ImageMessage<'a> {
 const SOI: [u8; 2] = [0xFF, 0xD8];
 
 /// Splits a message: a bare JPEG, or 8 bytes f64 + 4 bytes u32 + JPEG.
-pub fn parse_image_message(bytes: &[u8]) -> Result<ImageMessage<'_>> {
+pub(crate) fn parse_image_message(bytes: &[u8]) -> Result<ImageMessage<'_>> {
     if bytes.starts_with(&SOI) {
         return Ok(ImageMessage {
             sender_t: None,
@@ -234,7 +234,8 @@ async fn receive(endpoint: String, store: FrameStore) {
 }
 
 /// YUYV 4:2:2 (a UVC camera's usual format) to RGB, BT.601 limited range.
-pub fn yuyv_to_rgb(yuyv: &[u8], width: u32, height: u32) -> Option<image::RgbImage> {
+#[cfg_attr(not(feature = "v4l2"), allow(dead_code))] // the V4L2 camera's
+pub(crate) fn yuyv_to_rgb(yuyv: &[u8], width: u32, height: u32) -> Option<image::RgbImage> {
     let n = (width as usize) * (height as usize);
     if !width.is_multiple_of(2) || yuyv.len() < n * 2 {
         return None;

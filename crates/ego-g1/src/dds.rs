@@ -21,9 +21,9 @@ use crate::error::{Error, Result};
 use crate::rpc::{Reply, Rpc};
 
 /// The request type's name on the wire.
-pub const REQUEST_TYPE: &str = "unitree_api::msg::dds_::Request_";
+pub(crate) const REQUEST_TYPE: &str = "unitree_api::msg::dds_::Request_";
 /// The response type's name on the wire.
-pub const RESPONSE_TYPE: &str = "unitree_api::msg::dds_::Response_";
+pub(crate) const RESPONSE_TYPE: &str = "unitree_api::msg::dds_::Response_";
 
 /// `RequestIdentity_`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -14,24 +14,24 @@ use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
 
 /// `LowCmd_`'s type name on the wire.
-pub const LOW_CMD_TYPE: &str = "unitree_hg::msg::dds_::LowCmd_";
+pub(crate) const LOW_CMD_TYPE: &str = "unitree_hg::msg::dds_::LowCmd_";
 /// `LowState_`'s type name on the wire.
-pub const LOW_STATE_TYPE: &str = "unitree_hg::msg::dds_::LowState_";
+pub(crate) const LOW_STATE_TYPE: &str = "unitree_hg::msg::dds_::LowState_";
 /// `HandCmd_`'s type name on the wire.
-pub const HAND_CMD_TYPE: &str = "unitree_hg::msg::dds_::HandCmd_";
+pub(crate) const HAND_CMD_TYPE: &str = "unitree_hg::msg::dds_::HandCmd_";
 /// `HandState_`'s type name on the wire.
-pub const HAND_STATE_TYPE: &str = "unitree_hg::msg::dds_::HandState_";
+pub(crate) const HAND_STATE_TYPE: &str = "unitree_hg::msg::dds_::HandState_";
 /// The arm command topic: blended with the walking controller's arms by the
 /// weight in `motor_cmd[ARM_SDK_WEIGHT].q`.
-pub const ARM_SDK_TOPIC: &str = "rt/arm_sdk";
+pub(crate) const ARM_SDK_TOPIC: &str = "rt/arm_sdk";
 /// The body state topic.
-pub const LOW_STATE_TOPIC: &str = "rt/lowstate";
+pub(crate) const LOW_STATE_TOPIC: &str = "rt/lowstate";
 /// Motors in `LowCmd_` / `LowState_`.
-pub const BODY_MOTORS: usize = 35;
+pub(crate) const BODY_MOTORS: usize = 35;
 
 /// A Dex3-1 hand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Side {
+pub(crate) enum Side {
     /// The left hand.
     Left,
     /// The right hand.
@@ -63,7 +63,7 @@ impl Side {
 
 /// `MotorCmd_`: one motor's PD target.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct MotorCmd {
+pub(crate) struct MotorCmd {
     /// Body: 1 enables the motor. Dex3: `id | status << 4 | timeout << 7`.
     pub mode: u8,
     /// Position target, rad.
@@ -83,7 +83,7 @@ pub struct MotorCmd {
 /// `LowCmd_`: every body motor's command (arm_sdk reads the arms and waist,
 /// and the weight in motor 29).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LowCmd {
+pub(crate) struct LowCmd {
     /// Parallel-ankle mode (0: PR).
     pub mode_pr: u8,
     /// The robot's type, copied from `LowState_`.
@@ -141,7 +141,7 @@ impl LowCmd {
 
 /// `IMUState_`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct ImuState {
+pub(crate) struct ImuState {
     /// Orientation quaternion (w, x, y, z).
     pub quaternion: [f32; 4],
     /// Angular rate, rad/s.
@@ -156,7 +156,7 @@ pub struct ImuState {
 
 /// `MotorState_`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct MotorState {
+pub(crate) struct MotorState {
     /// Mode.
     pub mode: u8,
     /// Position, rad.
@@ -181,7 +181,7 @@ pub struct MotorState {
 
 /// `LowState_`: the body's state, published by the robot at a high rate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LowState {
+pub(crate) struct LowState {
     /// Firmware version.
     pub version: [u32; 2],
     /// Parallel-ankle mode.
@@ -222,7 +222,7 @@ impl Default for LowState {
 
 /// `HandCmd_`: a Dex3-1 hand's motor commands (7), no CRC.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct HandCmd {
+pub(crate) struct HandCmd {
     /// Per hand motor, in the hand's motor order.
     pub motor_cmd: Vec<MotorCmd>,
     /// Reserved.
@@ -231,7 +231,7 @@ pub struct HandCmd {
 
 /// `PressSensorState_`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct PressSensorState {
+pub(crate) struct PressSensorState {
     /// Pressures.
     pub pressure: [f32; 12],
     /// Temperatures.
@@ -244,7 +244,7 @@ pub struct PressSensorState {
 
 /// `HandState_`: a Dex3-1 hand's state.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct HandState {
+pub(crate) struct HandState {
     /// Per hand motor.
     pub motor_state: Vec<MotorState>,
     /// Tactile sensors.

@@ -11,18 +11,18 @@
 use crate::hg::Side;
 
 /// The left arm's body motors: shoulder pitch, roll, yaw, elbow, wrist roll, pitch, yaw.
-pub const LEFT_ARM: [usize; 7] = [15, 16, 17, 18, 19, 20, 21];
+pub(crate) const LEFT_ARM: [usize; 7] = [15, 16, 17, 18, 19, 20, 21];
 /// The right arm's body motors, in the same joint order.
-pub const RIGHT_ARM: [usize; 7] = [22, 23, 24, 25, 26, 27, 28];
+pub(crate) const RIGHT_ARM: [usize; 7] = [22, 23, 24, 25, 26, 27, 28];
 /// The waist (yaw, roll, pitch): held where it is while the arms are driven.
-pub const WAIST: [usize; 3] = [12, 13, 14];
+pub(crate) const WAIST: [usize; 3] = [12, 13, 14];
 /// The slot whose `q` is arm_sdk's blend weight (0: walking controller, 1: arm_sdk).
-pub const ARM_SDK_WEIGHT: usize = 29;
+pub(crate) const ARM_SDK_WEIGHT: usize = 29;
 /// Motors per Dex3-1 hand.
-pub const HAND_MOTORS: usize = 7;
+pub(crate) const HAND_MOTORS: usize = 7;
 
 /// Joint names, for messages.
-pub const ARM_JOINTS: [&str; 7] = [
+pub(crate) const ARM_JOINTS: [&str; 7] = [
     "shoulder_pitch",
     "shoulder_roll",
     "shoulder_yaw",
@@ -37,7 +37,7 @@ pub const ARM_JOINTS: [&str; 7] = [
     clippy::approx_constant,
     reason = "the URDF's limits as written there, to 4 decimals"
 )]
-pub fn arm_limits(side: Side) -> [(f64, f64); 7] {
+pub(crate) fn arm_limits(side: Side) -> [(f64, f64); 7] {
     let roll = match side {
         Side::Left => (-1.5882, 2.2515),
         Side::Right => (-2.2515, 1.5882),
@@ -58,7 +58,7 @@ pub fn arm_limits(side: Side) -> [(f64, f64); 7] {
     clippy::approx_constant,
     reason = "the URDF's limits as written there, to 4 decimals"
 )]
-pub fn hand_limits(side: Side) -> [(f64, f64); HAND_MOTORS] {
+pub(crate) fn hand_limits(side: Side) -> [(f64, f64); HAND_MOTORS] {
     match side {
         Side::Left => [
             (-1.0472, 1.0472),
@@ -82,7 +82,7 @@ pub fn hand_limits(side: Side) -> [(f64, f64); HAND_MOTORS] {
 }
 
 /// The body motors of one arm.
-pub fn arm_motors(side: Side) -> [usize; 7] {
+pub(crate) fn arm_motors(side: Side) -> [usize; 7] {
     match side {
         Side::Left => LEFT_ARM,
         Side::Right => RIGHT_ARM,
@@ -91,7 +91,7 @@ pub fn arm_motors(side: Side) -> [usize; 7] {
 
 /// Dex3 `mode` byte for motor `id`: `id | status << 4 | timeout << 7`, status 1
 /// (enabled) and no timeout, as Unitree's teleoperation code sends.
-pub fn dex3_mode(id: usize) -> u8 {
+pub(crate) fn dex3_mode(id: usize) -> u8 {
     debug_assert!(id < HAND_MOTORS);
     (id as u8 & 0x0F) | (0x01 << 4)
 }
@@ -99,7 +99,7 @@ pub fn dex3_mode(id: usize) -> u8 {
 /// Moves `from` toward `to` so that no joint moves more than `max_step`,
 /// scaling every joint's step by the same factor (the direction is kept, as
 /// Unitree's arm controller limits its targets).
-pub fn rate_limited(from: &[f64], to: &[f64], max_step: f64) -> Vec<f64> {
+pub(crate) fn rate_limited(from: &[f64], to: &[f64], max_step: f64) -> Vec<f64> {
     let largest = from
         .iter()
         .zip(to)
@@ -117,7 +117,7 @@ pub fn rate_limited(from: &[f64], to: &[f64], max_step: f64) -> Vec<f64> {
 }
 
 /// Each value clamped into its (lower, upper).
-pub fn clamped(values: &[f64], limits: &[(f64, f64)]) -> Vec<f64> {
+pub(crate) fn clamped(values: &[f64], limits: &[(f64, f64)]) -> Vec<f64> {
     values
         .iter()
         .zip(limits)

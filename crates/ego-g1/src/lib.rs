@@ -13,8 +13,8 @@ mod dds;
 mod error;
 mod gr00t;
 mod head;
-pub mod hg;
-pub mod joints;
+mod hg;
+mod joints;
 mod network;
 mod npy;
 mod presets;
@@ -25,22 +25,16 @@ mod speech;
 #[cfg(feature = "v4l2")]
 mod v4l2cam;
 
-pub use self::api::{
-    API_ARM_EXECUTE_ACTION, API_GET_FSM_ID, API_SET_ARM_TASK, API_SET_FSM_ID, API_SET_STAND_HEIGHT,
-    API_SET_VELOCITY, API_VOICE_TTS, ARM_FACE_WAVE, ARM_HIGH_WAVE, ARM_RELEASE, ARM_SERVICE,
-    ARM_SHAKE_HAND, FSM_DAMP, FSM_STAND_UP, FSM_START, FSM_ZERO_TORQUE, Loco, RpcRequest,
-    SPORT_SERVICE, VOICE_SERVICE, arm_action, request_topic, response_topic, status_meaning, tts,
-};
+pub use self::api::{Loco, RpcRequest, arm_action, tts};
 pub use self::arm::{ArmHand, Gr00tManipulator, RecordingArm};
 pub use self::arm_sdk::{ArmConfig, G1ArmHand};
 pub use self::body::{BodyConfig, G1Body};
-pub use self::camera::{ImageMessage, ImageServerCamera, parse_image_message, yuyv_to_rgb};
-pub use self::dds::{DdsRpc, REQUEST_TYPE, RESPONSE_TYPE, Request, Response};
+pub use self::camera::ImageServerCamera;
+pub use self::dds::{DdsRpc, Request, Response};
 pub use self::error::{Error, Result};
 pub use self::gr00t::{ActionChunk, G1DataConfig, Gr00tClient, Observation};
 pub use self::head::{Head, LineHead, NoHead};
-pub use self::network::{DdsNetwork, interface_addresses};
-pub use self::npy::{NpyArray, read_npy, write_npy};
+pub use self::network::DdsNetwork;
 pub use self::presets::{PresetStep, PresetTable};
 pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
 pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};

@@ -57,7 +57,7 @@ impl DdsNetwork {
 /// The IPv4 addresses of the interface called `name` (DDS traffic in rustdds
 /// is IPv4 only). An unknown name or an interface without an IPv4 address is
 /// an error that lists the interfaces there are.
-pub fn interface_addresses(name: &str) -> Result<Vec<IpAddr>> {
+pub(crate) fn interface_addresses(name: &str) -> Result<Vec<IpAddr>> {
     let interfaces = netdev::get_interfaces();
     let known = || {
         interfaces

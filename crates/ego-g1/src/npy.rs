@@ -5,7 +5,7 @@ use crate::error::{Error, Result};
 
 /// An array read from `.npy`: its element type, shape and values as f64.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NpyArray {
+pub(crate) struct NpyArray {
     /// numpy's `descr`, e.g. `<f4`.
     pub descr: String,
     /// The shape.
@@ -17,7 +17,7 @@ pub struct NpyArray {
 const MAGIC: &[u8] = b"\x93NUMPY";
 
 /// Writes an array: `descr` (`|u1`, `<f4`, `<f8`), `shape`, raw little-endian `data`.
-pub fn write_npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
+pub(crate) fn write_npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(ToString::to_string).collect();
     let shape_text = match dims.len() {
         1 => format!("({},)", dims[0]),
@@ -47,7 +47,7 @@ fn field<'a>(header: &'a str, key: &str) -> Result<&'a str> {
 }
 
 /// Reads an array of `|u1`, `<i4`, `<i8`, `<f4` or `<f8` in C order.
-pub fn read_npy(bytes: &[u8]) -> Result<NpyArray> {
+pub(crate) fn read_npy(bytes: &[u8]) -> Result<NpyArray> {
     if bytes.len() < 10 || !bytes.starts_with(MAGIC) {
         return Err(Error::Npy("not an .npy array (no \\x93NUMPY magic)".into()));
     }
