@@ -1,15 +1,14 @@
 //! The engine: a loaded checkpoint with its tokenizer, template and processor; prompt
-//! preparation with 3-D position ids; the vision-feature cache; generation and sampling.
+//! preparation with 3-D position ids; generation. Sampling, the vision-feature cache
+//! and the incremental text of a stream live beside it (`sampling`, `vision_cache`,
+//! `streaming`).
 
-use std::collections::{HashMap, VecDeque};
-use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use candle_core::{DType, Device, Tensor};
 use ego_rng::Rng;
-use image::RgbImage;
 use serde::Serialize;
 use tokenizers::Tokenizer;
 
@@ -18,8 +17,11 @@ use crate::config::{Config, GenerationConfig, read_json};
 use crate::error::{Error, Result};
 use crate::messages::{Message, template_view};
 use crate::processor::{ChatTemplate, ImageProcessor};
+use crate::sampling::{sample, top_n};
+use crate::streaming::IncrementalText;
 use crate::text::{Deepstack, TextModel};
 use crate::vision::{VisionFeatures, VisionModel};
+use crate::vision_cache::{ImageInput, VisionCache};
 
 /// How to load a checkpoint.
 #[derive(Debug, Clone)]
@@ -135,42 +137,7 @@ pub struct Prompt {
     pub input_ids: Vec<u32>,
     /// `[t, h, w]` per image.
     pub grids: Vec<[usize; 3]>,
-    images: Vec<Arc<RgbImage>>,
-}
-
-type CacheKey = (u64, u32, u32);
-
-struct VisionCache {
-    cap: usize,
-    map: HashMap<CacheKey, Arc<VisionFeatures>>,
-    order: VecDeque<CacheKey>,
-}
-
-impl VisionCache {
-    fn get(&self, k: &CacheKey) -> Option<Arc<VisionFeatures>> {
-        self.map.get(k).cloned()
-    }
-
-    fn put(&mut self, k: CacheKey, v: Arc<VisionFeatures>) {
-        if self.cap == 0 {
-            return;
-        }
-        if self.map.insert(k, v).is_none() {
-            self.order.push_back(k);
-        }
-        while self.order.len() > self.cap {
-            if let Some(old) = self.order.pop_front() {
-                self.map.remove(&old);
-            }
-        }
-    }
-}
-
-fn image_key(img: &RgbImage) -> u64 {
-    let mut h = std::hash::DefaultHasher::new();
-    img.dimensions().hash(&mut h);
-    img.as_raw().hash(&mut h);
-    h.finish()
+    images: Vec<ImageInput>,
 }
 
 /// A loaded Qwen3-VL checkpoint, ready to answer chat requests.
@@ -278,11 +245,7 @@ impl Engine {
             processor,
             stop_ids,
             image_pad,
-            cache: VisionCache {
-                cap: options.vision_cache,
-                map: HashMap::new(),
-                order: VecDeque::new(),
-            },
+            cache: VisionCache::new(options.vision_cache),
             name,
             device: options.device.clone(),
             dtype,
@@ -355,9 +318,10 @@ impl Engine {
         let mut expanded = String::with_capacity(text.len());
         expanded.push_str(pieces[0]);
         for (i, (img, rest)) in images.iter().zip(&pieces[1..]).enumerate() {
+            let (width, height) = img.dimensions();
             let (h, w) = self
                 .processor
-                .smart_resize(img.height(), img.width())
+                .smart_resize(height, width)
                 .map_err(|message| Error::Image { index: i, message })?;
             let p = self.cfg.vision_config.patch_size as u32;
             let grid = [1, (h / p) as usize, (w / p) as usize];
@@ -434,14 +398,16 @@ impl Engine {
         let mut out = Vec::with_capacity(prompt.images.len());
         for (i, (img, grid)) in prompt.images.iter().zip(&prompt.grids).enumerate() {
             let p = self.cfg.vision_config.patch_size as u32;
-            let key = (image_key(img), grid[2] as u32 * p, grid[1] as u32 * p);
+            let key = (img.key(), grid[2] as u32 * p, grid[1] as u32 * p);
             if let Some(f) = self.cache.get(&key) {
                 timings.images_cached += 1;
                 out.push(f);
                 continue;
             }
             let t0 = Instant::now();
-            let processed = self.processor.process(img, i)?;
+            // A miss: only now are an encoded frame's pixels decoded.
+            let pixels = img.pixels(i)?;
+            let processed = self.processor.process(&pixels, i)?;
             timings.prepare_ms += ms(t0.elapsed());
             let t1 = Instant::now();
             let f = Arc::new(
@@ -618,11 +584,7 @@ impl Engine {
         let t0 = Instant::now();
         let mut steps = 0usize;
         let mut row = first;
-        // Incremental text as transformers' TextStreamer and TGI do it: tokens before
-        // `read` have been handed out; the text of `prefix..read` is decoded again with
-        // the new tokens, and what it grew by is handed out once it ends in whole
-        // characters (byte-level BPE may split one over tokens).
-        let (mut prefix, mut read) = (0usize, 0usize);
+        let mut stream = IncrementalText::default();
         while tokens.len() < options.max_new_tokens {
             let next = sample(&row, options, &mut rng);
             if options.stop_at_eos && self.stop_ids.contains(&next) {
@@ -630,16 +592,10 @@ impl Engine {
                 break;
             }
             tokens.push(next);
-            let before = self.decode(&tokens[prefix..read])?;
-            let now = self.decode(&tokens[prefix..])?;
-            if now.len() > before.len()
-                && now.is_char_boundary(before.len())
-                && !now.ends_with('\u{fffd}')
+            if let Some(piece) = stream.next(&tokens, |t| self.decode(t))?
+                && !on_text(&piece)
             {
-                (prefix, read) = (read, tokens.len());
-                if !on_text(&now[before.len()..]) {
-                    break;
-                }
+                break;
             }
             if tokens.len() == options.max_new_tokens {
                 break;
@@ -658,12 +614,8 @@ impl Engine {
         } else {
             0.0
         };
-        let (before, now) = (
-            self.decode(&tokens[prefix..read])?,
-            self.decode(&tokens[prefix..])?,
-        );
-        if now.len() > before.len() && now.is_char_boundary(before.len()) {
-            on_text(&now[before.len()..]);
+        if let Some(rest) = stream.finish(&tokens, |t| self.decode(t))? {
+            on_text(&rest);
         }
         let text = self.decode(&tokens)?;
         Ok(Generation {
@@ -684,111 +636,4 @@ impl Engine {
 
 fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
-}
-
-fn top_n(row: &[f32], n: usize) -> Vec<(u32, f32)> {
-    let mut idx: Vec<u32> = (0..row.len() as u32).collect();
-    idx.sort_by(|&a, &b| row[b as usize].total_cmp(&row[a as usize]).then(a.cmp(&b)));
-    idx.into_iter()
-        .take(n)
-        .map(|i| (i, row[i as usize]))
-        .collect()
-}
-
-/// Greedy at temperature 0; otherwise temperature, then top-k, then top-p (the order of
-/// transformers' logits warpers), then a draw.
-fn sample(row: &[f32], o: &GenerateOptions, rng: &mut Rng) -> u32 {
-    let argmax = || {
-        row.iter()
-            .enumerate()
-            .fold((0usize, f32::NEG_INFINITY), |best, (i, &v)| {
-                if v > best.1 { (i, v) } else { best }
-            })
-            .0 as u32
-    };
-    if o.temperature == 0.0 {
-        return argmax();
-    }
-    let mut idx: Vec<usize> = (0..row.len()).collect();
-    idx.sort_by(|&a, &b| row[b].total_cmp(&row[a]).then(a.cmp(&b)));
-    if o.top_k > 0 {
-        idx.truncate(o.top_k);
-    }
-    let max = f64::from(row[idx[0]]);
-    let mut probs: Vec<f64> = idx
-        .iter()
-        .map(|&i| ((f64::from(row[i]) - max) / o.temperature).exp())
-        .collect();
-    let total: f64 = probs.iter().sum();
-    for p in &mut probs {
-        *p /= total;
-    }
-    if o.top_p < 1.0 {
-        let mut acc = 0.0;
-        let mut keep = probs.len();
-        for (j, p) in probs.iter().enumerate() {
-            acc += p;
-            if acc >= o.top_p {
-                keep = j + 1;
-                break;
-            }
-        }
-        probs.truncate(keep);
-        idx.truncate(keep);
-        let total: f64 = probs.iter().sum();
-        for p in &mut probs {
-            *p /= total;
-        }
-    }
-    let u = rng.unit();
-    let mut acc = 0.0;
-    for (j, p) in probs.iter().enumerate() {
-        acc += p;
-        if u < acc {
-            return idx[j] as u32;
-        }
-    }
-    idx.last().map_or_else(argmax, |&i| i as u32)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sampling_is_seeded_and_greedy_at_zero() {
-        let row = [0.1f32, 2.0, 1.9, -1.0];
-        let greedy = GenerateOptions {
-            temperature: 0.0,
-            ..GenerateOptions::default()
-        };
-        assert_eq!(sample(&row, &greedy, &mut Rng::new(1)), 1);
-        let warm = GenerateOptions {
-            temperature: 1.0,
-            ..GenerateOptions::default()
-        };
-        let a: Vec<u32> = {
-            let mut r = Rng::new(7);
-            (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
-        };
-        let b: Vec<u32> = {
-            let mut r = Rng::new(7);
-            (0..32).map(|_| sample(&row, &warm, &mut r)).collect()
-        };
-        assert_eq!(a, b);
-        assert!(a.contains(&2));
-        let k1 = GenerateOptions {
-            temperature: 1.0,
-            top_k: 1,
-            ..GenerateOptions::default()
-        };
-        assert!((0..16).all(|_| sample(&row, &k1, &mut Rng::new(3)) == 1));
-        let p = GenerateOptions {
-            temperature: 1.0,
-            top_p: 0.4,
-            ..GenerateOptions::default()
-        };
-        let mut r = Rng::new(5);
-        assert!((0..32).all(|_| sample(&row, &p, &mut r) == 1));
-    }
 }

@@ -40,8 +40,11 @@ mod linear;
 mod messages;
 mod policy;
 mod processor;
+mod sampling;
+mod streaming;
 mod text;
 mod vision;
+mod vision_cache;
 
 pub use self::config::{
     AdapterConfig, Config, GenerationConfig, Modules, PixelRange, PreprocessorConfig,

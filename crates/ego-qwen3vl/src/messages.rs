@@ -7,6 +7,7 @@ use std::sync::Arc;
 use image::RgbImage;
 
 use crate::error::{Error, Result};
+use crate::vision_cache::ImageInput;
 
 /// One piece of a message.
 #[derive(Debug, Clone)]
@@ -15,6 +16,9 @@ pub enum Content {
     Text(String),
     /// An image, decoded.
     Image(Arc<RgbImage>),
+    /// An image kept encoded (an EgoActing frame's JPEG): the engine keys its
+    /// vision cache by the bytes and decodes them only on a miss.
+    Encoded(Arc<ego_context::EncodedImage>),
 }
 
 /// A message's content: a plain string or a list of parts.
@@ -55,7 +59,7 @@ impl Message {
 
 /// The messages as the chat template sees them (images as `{"type": "image"}`), and the
 /// images in order.
-pub(crate) fn template_view(messages: &[Message]) -> (serde_json::Value, Vec<Arc<RgbImage>>) {
+pub(crate) fn template_view(messages: &[Message]) -> (serde_json::Value, Vec<ImageInput>) {
     let mut images = Vec::new();
     let list = messages
         .iter()
@@ -67,7 +71,11 @@ pub(crate) fn template_view(messages: &[Message]) -> (serde_json::Value, Vec<Arc
                     .map(|p| match p {
                         Content::Text(t) => serde_json::json!({"type": "text", "text": t}),
                         Content::Image(img) => {
-                            images.push(img.clone());
+                            images.push(ImageInput::Pixels(Arc::clone(img)));
+                            serde_json::json!({"type": "image"})
+                        }
+                        Content::Encoded(e) => {
+                            images.push(ImageInput::Encoded(Arc::clone(e)));
                             serde_json::json!({"type": "image"})
                         }
                     })

@@ -1,6 +1,5 @@
 //! The `native` policy backend: EgoActing samples answered in-process by the engine.
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use ego_context::{ImageOptions, Part, Prompt, Sample};
@@ -73,29 +72,22 @@ impl NativePolicy {
 }
 
 /// An EgoActing sample as one user message for the engine: the prompt's text and image
-/// parts in order, images at their slots' resolutions (decoded from the JPEGs that
-/// ego-context prepares, as a server would receive them).
+/// parts in order, images at their slots' resolutions as the JPEGs that ego-context
+/// prepares (what a server would receive). They stay encoded: the engine keys its vision
+/// cache by their bytes and decodes only the frames it has not seen.
 pub fn sample_messages(
     sample: &Sample,
     prompt: &Prompt,
     images: &ImageOptions,
 ) -> Result<Vec<Message>> {
     let parts = prompt.render_parts(sample, images)?;
-    let mut content = Vec::with_capacity(parts.len());
-    let mut n = 0;
-    for p in parts {
-        match p {
-            Part::Text(t) => content.push(Content::Text(t)),
-            Part::Image { image, .. } => {
-                let img = image::load_from_memory(image.jpeg()).map_err(|e| Error::Image {
-                    index: n,
-                    message: format!("cannot decode: {e}"),
-                })?;
-                content.push(Content::Image(Arc::new(img.to_rgb8())));
-                n += 1;
-            }
-        }
-    }
+    let content = parts
+        .into_iter()
+        .map(|p| match p {
+            Part::Text(t) => Content::Text(t),
+            Part::Image { image, .. } => Content::Encoded(image),
+        })
+        .collect();
     Ok(vec![Message::parts("user", content)])
 }
 

@@ -497,3 +497,70 @@ fn episode_seeds_make_runs_differ_and_reruns_repeat() {
     assert_ne!(a1, b1, "another episode seed draws other tokens");
     assert_ne!(a1, a2, "each step has its own seed");
 }
+
+#[test]
+fn encoded_frames_answer_as_decoded_ones_and_hit_the_cache_by_their_bytes() {
+    let mut memory = ego_context::EpisodeMemory::new("Go to the door");
+    for k in 0..3u8 {
+        memory
+            .push_frame(
+                f64::from(k),
+                image::RgbImage::from_fn(96, 72, |x, y| {
+                    image::Rgb([x as u8 * 2, y as u8 * 3, k * 60])
+                }),
+            )
+            .unwrap();
+        memory
+            .record_actions(&ego_action::parse("Turn left 10 degrees").unwrap())
+            .unwrap();
+    }
+    let sample = memory.sample().unwrap();
+    let encoded = ego_qwen3vl::sample_messages(
+        &sample,
+        &ego_context::Prompt::default(),
+        &ego_context::ImageOptions::default(),
+    )
+    .unwrap();
+    // The same frames decoded up front, as a chat request brings them.
+    let decoded: Vec<Message> = encoded
+        .iter()
+        .map(|m| match &m.content {
+            ego_qwen3vl::MessageContent::Parts(parts) => Message::parts(
+                m.role.clone(),
+                parts
+                    .iter()
+                    .map(|p| match p {
+                        Content::Encoded(e) => Content::Image(Arc::new(
+                            image::load_from_memory(e.jpeg()).unwrap().to_rgb8(),
+                        )),
+                        other => other.clone(),
+                    })
+                    .collect(),
+            ),
+            ego_qwen3vl::MessageContent::Text(_) => m.clone(),
+        })
+        .collect();
+    let options = GenerateOptions {
+        max_new_tokens: 4,
+        temperature: 0.0,
+        ..GenerateOptions::default()
+    };
+    let mut e = engine(false);
+    let a = e.generate(&encoded, &options).unwrap();
+    let n = a.image_tokens.len();
+    assert!(n >= 3, "{n} images");
+    assert_eq!(a.timings.images_encoded, n);
+    let again = e.generate(&encoded, &options).unwrap();
+    assert_eq!(
+        (again.timings.images_cached, again.timings.images_encoded),
+        (n, 0)
+    );
+    assert_eq!(again.tokens, a.tokens);
+    let mut fresh = engine(false);
+    let b = fresh.generate(&decoded, &options).unwrap();
+    assert_eq!(
+        b.tokens, a.tokens,
+        "encoded and decoded frames give the same answer"
+    );
+    assert_eq!(b.prompt_tokens, a.prompt_tokens);
+}
