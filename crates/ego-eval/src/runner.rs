@@ -116,7 +116,7 @@ pub fn run_episode_with(
     let record = agent.run(&episode.instruction, seed, &mut io.agent_io(), on_step);
     let frames = std::mem::take(&mut io.camera.frames);
     let mut w = lock(&io.world);
-    let pose = w.pose();
+    let pose = w.pose_in_world();
     let goal = episode.goal;
     let grid = NavGrid::new(&w.scene().clone(), &options.body);
     let distance_geodesic = grid.geodesic_distance((pose.x, pose.y), (goal.x, goal.y));

@@ -95,7 +95,7 @@ impl Oracle {
 
     /// The next actions from the world's current state.
     pub fn next_actions(&self, w: &World) -> Vec<Action> {
-        let p = w.pose();
+        let p = w.pose_in_world();
         let g = self.episode.goal;
         let dist = p.distance_to(g.x, g.y);
         if dist <= self.config.arrive {
@@ -196,7 +196,7 @@ impl Oracle {
     }
 
     fn at_goal(&self, w: &World) -> Vec<Action> {
-        let p = w.pose();
+        let p = w.pose_in_world();
         let g = self.episode.goal;
         let body = w.options().body;
         if p.height < body.max_height - 0.05 && w.fits(p.x, p.y, body.max_height) {
@@ -236,9 +236,13 @@ impl Oracle {
         probe.collision_count() == before
             && self
                 .grid
-                .clearance(probe.pose().x, probe.pose().y)
+                .clearance(probe.pose_in_world().x, probe.pose_in_world().y)
                 .0
-                .max(self.grid.clearance(probe.pose().x, probe.pose().y).1)
+                .max(
+                    self.grid
+                        .clearance(probe.pose_in_world().x, probe.pose_in_world().y)
+                        .1,
+                )
                 >= w.options().body.radius + 0.02
     }
 
@@ -257,7 +261,7 @@ impl Oracle {
 
     /// A low obstacle (under 0.6 m) within 1.5 m ahead, ±50 degrees.
     fn low_obstacle_ahead(w: &World) -> bool {
-        let p = w.pose();
+        let p = w.pose_in_world();
         let low = w
             .scene()
             .boxes

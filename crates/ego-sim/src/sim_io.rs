@@ -170,7 +170,7 @@ impl Body for SimBody {
         // The simulated body knows where it is: its odometry frame is the world frame.
         let w = lock(&self.world);
         Ok(Odometry {
-            pose_in_odom: w.pose(),
+            pose_in_odom: w.pose_in_world(),
             t: w.time(),
         })
     }

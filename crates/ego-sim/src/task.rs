@@ -125,7 +125,7 @@ impl SuccessRule {
         if !ended_by_policy {
             failures.push("not ended by the policy".to_string());
         }
-        let pose = world.pose();
+        let pose = world.pose_in_world();
         if let Some(p) = &self.person {
             match world.scene().people.iter().find(|q| q.name == p.name) {
                 Some(q) => {

@@ -119,8 +119,8 @@ impl World {
     pub fn scene(&self) -> &Scene {
         &self.scene
     }
-    /// The body's pose.
-    pub fn pose(&self) -> Pose {
+    /// The body's pose in the world frame (see `ego_runtime::pose`).
+    pub fn pose_in_world(&self) -> Pose {
         self.pose
     }
     /// The setup.

@@ -49,7 +49,7 @@ fn decide(w: World, text: &str) -> World {
 }
 
 fn assert_pose(w: &World, x: f64, y: f64, yaw_deg: f64) {
-    let p = w.pose();
+    let p = w.pose_in_world();
     assert!(
         (p.x - x).abs() < 1e-6 && (p.y - y).abs() < 1e-6,
         "position ({}, {}) != ({x}, {y})",
@@ -129,15 +129,15 @@ fn every_sla_moves_as_computed_by_hand() {
             90.0,
         );
         let w = run("Look up 10.0 degrees", mode, 1.0, START);
-        assert!((w.pose().pitch - 10f64.to_radians()).abs() < 1e-9);
+        assert!((w.pose_in_world().pitch - 10f64.to_radians()).abs() < 1e-9);
         let w = run("Look down 70.0 degrees", mode, 1.0, START);
         assert!(
-            (w.pose().pitch + 60f64.to_radians()).abs() < 1e-9,
+            (w.pose_in_world().pitch + 60f64.to_radians()).abs() < 1e-9,
             "pitch clamps at -60"
         );
         let w = run("Look up 40.0 degrees", mode, 1.0, START);
         assert!(
-            (w.pose().pitch - 30f64.to_radians()).abs() < 1e-9,
+            (w.pose_in_world().pitch - 30f64.to_radians()).abs() < 1e-9,
             "pitch clamps at +30"
         );
         let w = run(
@@ -146,10 +146,10 @@ fn every_sla_moves_as_computed_by_hand() {
             1.0,
             START,
         );
-        assert!((w.pose().height + 0.1).abs() < 1e-9);
+        assert!((w.pose_in_world().height + 0.1).abs() < 1e-9);
         let w = run("Lower down 0.50 meters", mode, 1.0, START);
         assert!(
-            (w.pose().height + 0.4).abs() < 1e-9,
+            (w.pose_in_world().height + 0.4).abs() < 1e-9,
             "height clamps at -0.4"
         );
         assert_eq!(w.collision_count(), 0);
@@ -209,7 +209,7 @@ fn yaw_wraps_around() {
     };
     let w = run("Turn left 20.0 degrees", MotionMode::Merged, 1.0, a);
     assert_pose(&w, 10.0, 10.0, -170.0);
-    assert!(w.pose().yaw < 0.0 && w.pose().yaw > -PI);
+    assert!(w.pose_in_world().yaw < 0.0 && w.pose_in_world().yaw > -PI);
     let b = Pose {
         yaw: (-170f64).to_radians(),
         ..START
@@ -258,9 +258,9 @@ fn a_blocked_move_stops_at_contact_and_counts_one_collision() {
     assert_eq!(w.collision_count(), 1);
     let contact = 5.0 - 0.05 - 0.25;
     assert!(
-        w.pose().x <= contact + 1e-9 && w.pose().x > contact - 1e-3,
+        w.pose_in_world().x <= contact + 1e-9 && w.pose_in_world().x > contact - 1e-3,
         "x = {}",
-        w.pose().x
+        w.pose_in_world().x
     );
     assert!(out.executed < 10.0);
 }
@@ -276,8 +276,12 @@ fn sliding_follows_the_wall() {
         ..Segment::default()
     });
     assert_eq!(w.collision_count(), 1);
-    assert!(w.pose().x <= 4.7 + 1e-9);
-    assert!(w.pose().y > 6.0, "slid along the wall: y = {}", w.pose().y);
+    assert!(w.pose_in_world().x <= 4.7 + 1e-9);
+    assert!(
+        w.pose_in_world().y > 6.0,
+        "slid along the wall: y = {}",
+        w.pose_in_world().y
+    );
 }
 
 proptest! {
@@ -295,7 +299,7 @@ proptest! {
         let mut w = w.unwrap();
         for (vx, vy, wz, duration) in segs {
             w.step(&Segment { vx, vy, wz, duration, ..Segment::default() });
-            let p = w.pose();
+            let p = w.pose_in_world();
             prop_assert!(p.x <= 5.0 - 0.05 - 0.25 + 1e-9, "penetrated the wall: x = {}", p.x);
             prop_assert!(p.x >= 0.25 - 1e-9 && p.y >= 0.25 - 1e-9 && p.y <= 9.75 + 1e-9, "left the floor: {p:?}");
         }
@@ -328,7 +332,7 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
     .unwrap();
     step_plan(&mut w, &planner, "Move forward 4.00 meters");
     assert_eq!(w.collision_count(), 1);
-    assert!(w.pose().x < 5.0 - 0.1 - 0.25 + 1e-9);
+    assert!(w.pose_in_world().x < 5.0 - 0.1 - 0.25 + 1e-9);
 
     let mut w = World::new(
         bar_scene(),
@@ -342,7 +346,7 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
         "Lower down 0.40 meters; Move forward 4.00 meters",
     );
     assert_eq!(w.collision_count(), 0);
-    assert!((w.pose().x - 7.0).abs() < 1e-6);
+    assert!((w.pose_in_world().x - 7.0).abs() < 1e-6);
 
     // Rising under the bar stops when the head would touch it.
     let start = Pose {
@@ -352,7 +356,11 @@ fn an_overhead_bar_blocks_standing_and_passes_crouched() {
     let mut w = World::new(bar_scene(), start, WorldOptions::default()).unwrap();
     step_plan(&mut w, &planner, "Rise up 0.40 meters");
     assert_eq!(w.collision_count(), 1);
-    assert!(w.pose().height < -0.29, "height {}", w.pose().height);
+    assert!(
+        w.pose_in_world().height < -0.29,
+        "height {}",
+        w.pose_in_world().height
+    );
 }
 
 #[test]
@@ -370,7 +378,7 @@ fn the_same_seed_gives_identical_frames_and_logs() {
         let mut w = decide(w, actions);
         let frame = w.render(&mut Renderer::new()).into_raw();
         (
-            w.pose(),
+            w.pose_in_world(),
             serde_json::to_string(w.events()).unwrap(),
             w.collision_count(),
             frame,

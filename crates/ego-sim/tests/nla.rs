@@ -90,8 +90,12 @@ fn a_closed_door_blocks_until_opened() {
     assert!(e.ok && e.target.as_deref() == Some("office door"), "{e:?}");
     let w = decide(w, walk);
     assert_eq!(w.collision_count(), 1);
-    assert!(w.pose().x > 6.0, "walked through: {:?}", w.pose());
-    assert!(w.scene().regions[1].contains(w.pose().x, w.pose().y));
+    assert!(
+        w.pose_in_world().x > 6.0,
+        "walked through: {:?}",
+        w.pose_in_world()
+    );
+    assert!(w.scene().regions[1].contains(w.pose_in_world().x, w.pose_in_world().y));
 }
 
 #[test]

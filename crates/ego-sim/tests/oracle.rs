@@ -104,7 +104,7 @@ fn oracle_recovers_mid_episode_after_a_detour() {
     let w = io.into_world();
     let r = rollout_oracle(
         &e,
-        Some(w.pose()),
+        Some(w.pose_in_world()),
         WorldOptions::default(),
         OracleConfig::default(),
         80,

@@ -61,7 +61,7 @@ proptest! {
         let Ok(mut w) = World::new(s, Pose::new(x, y, yaw), WorldOptions::default()) else { return Ok(()) };
         let (vx, vy, wz, vz, pr, duration) = seg;
         w.step(&Segment { vx: vx.clamp(-2.0, 2.0), vy: vy.clamp(-2.0, 2.0), wz: wz.clamp(-3.0, 3.0), vz, pitch_rate: pr, duration });
-        let p = w.pose();
+        let p = w.pose_in_world();
         prop_assert!(w.fits(p.x, p.y, p.height), "ended inside something: {p:?}");
         let cam = Camera::new(32, 24, 87.0).unwrap();
         w.options();
@@ -99,7 +99,7 @@ fn non_finite_segments_are_ignored() {
         duration: 1e300,
         ..Segment::default()
     });
-    assert_eq!(w.pose(), Pose::new(2.0, 2.0, 0.0));
+    assert_eq!(w.pose_in_world(), Pose::new(2.0, 2.0, 0.0));
     assert!(w.time().is_finite());
 }
 

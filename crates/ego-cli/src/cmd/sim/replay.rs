@@ -98,7 +98,7 @@ impl Args {
             }
         }
         let world = lock(&io.world);
-        let p = world.pose();
+        let p = world.pose_in_world();
         let out = serde_json::json!({
             "x": p.x,
             "y": p.y,
