@@ -4,6 +4,8 @@ use std::fmt;
 use std::ops::Range;
 use std::path::PathBuf;
 
+use crate::normalize::escape_controls;
+
 /// Anything that can go wrong in this crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
@@ -59,7 +61,7 @@ pub struct ParseError {
 impl fmt::Display for ParseError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         const SHOWN: usize = 200;
-        let fragment = crate::normalize::escape_controls(&self.fragment);
+        let fragment = escape_controls(&self.fragment);
         let (shown, ellipsis) = match fragment.char_indices().nth(SHOWN) {
             Some((i, _)) => (&fragment[..i], "\u{2026}"),
             None => (&fragment[..], ""),
@@ -146,12 +148,16 @@ impl fmt::Display for ParseErrorKind {
                 )
             }
             ParseErrorKind::WrongUnit { unit, expected } => {
+                let unit = escape_controls(unit);
                 write!(f, "unit `{unit}` where {expected} are expected")
             }
             ParseErrorKind::TrailingText(t) => {
+                let t = escape_controls(t);
                 write!(f, "unexpected text `{t}` after the magnitude")
             }
-            ParseErrorKind::UnsupportedDirection(d) => write!(f, "unsupported direction `{d}`"),
+            ParseErrorKind::UnsupportedDirection(d) => {
+                write!(f, "unsupported direction `{}`", escape_controls(d))
+            }
             ParseErrorKind::UnterminatedQuote => f.write_str("unterminated quote"),
             ParseErrorKind::EmptyUtterance => f.write_str("speech without an utterance"),
             ParseErrorKind::Unrecognized => f.write_str(

@@ -12,8 +12,9 @@
 //!   masculine ordinal `º`, which models write for a degree sign, becomes `°`.
 //! - Markdown: fence lines (```` ``` ````, `~~~`) go whole, backticks go, and
 //!   runs of `*` or `_` that delimit emphasis go (`**Turn left 30 degrees**`);
-//!   a `*` with white space on both sides (a list marker) and a `_` inside a
-//!   word (`say_hi`) stay.
+//!   a `*` that starts a line before white space (a list marker) and a `_`
+//!   inside a word (`say_hi`) stay. Normalising twice gives what normalising
+//!   once gave.
 //! - Quotes around the whole answer (`"Turn left 30 degrees"`) go; quotes
 //!   inside it (`Ask "Where?"`) stay.
 //!
@@ -175,10 +176,17 @@ fn strip_markdown(units: &[(char, Range<usize>)]) -> Vec<(char, Range<usize>)> {
             }
             let prev = i.checked_sub(1).map(|k| units[k].0);
             let next = units.get(j).map(|u| u.0);
-            let spaced = |x: Option<char>| x.is_none_or(char::is_whitespace);
             let wordy = |x: Option<char>| x.is_some_and(char::is_alphanumeric);
             let keep = if c == '*' {
-                spaced(prev) && spaced(next)
+                // Only a list marker stays: first on its line (of what is kept) and
+                // followed by white space. Judged on the output so far, so that
+                // normalising twice changes nothing.
+                let line_start = out
+                    .iter()
+                    .rev()
+                    .take_while(|u: &&(char, Range<usize>)| !matches!(u.0, '\n' | '\r'))
+                    .all(|u| u.0 == ' ' || u.0 == '\t');
+                line_start && next.is_none_or(char::is_whitespace)
             } else {
                 wordy(prev) && wordy(next)
             };
@@ -295,6 +303,24 @@ mod tests {
         );
         assert_eq!(n("* Turn left 5 degrees"), "* Turn left 5 degrees");
         assert_eq!(n("Say_hi *now*"), "Say_hi now");
+        assert_eq!(n("2 * 3"), "2  3");
+    }
+
+    #[test]
+    fn regression_normalising_twice_changes_nothing() {
+        // Found by cargo-fuzz: a lone `*` kept mid-line was dropped on the second pass,
+        // so a printed manipulation did not parse back to itself.
+        for s in [
+            "\n\n\ngive** *\ngi*ve ",
+            "`* x",
+            "*` x",
+            "a_*_b",
+            "x **\n* y",
+            "give *; give",
+        ] {
+            let once = n(s);
+            assert_eq!(n(&once), once, "{s:?}");
+        }
     }
 
     #[test]

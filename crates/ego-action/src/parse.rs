@@ -1074,6 +1074,18 @@ mod tests {
     }
 
     #[test]
+    fn regression_trailing_text_with_controls_is_escaped_in_the_message() {
+        // Found by cargo-fuzz: the trailing text of an SLA was printed raw.
+        let e = parse("go\u{c}left\u{c}6.[gwater \u{0}\u{10}").unwrap_err();
+        assert!(matches!(e.kind, ParseErrorKind::TrailingText(_)), "{e}");
+        let shown = e.to_string();
+        assert!(
+            !shown.chars().any(|c| c.is_control() && c != '\t'),
+            "{shown:?}"
+        );
+    }
+
+    #[test]
     fn long_output_is_refused_before_parsing() {
         let text = "Move forward 5 meters; ".repeat(20_000);
         let e = parse(&text).unwrap_err();
@@ -1082,6 +1094,14 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().len() < 400, "{e}");
+    }
+
+    #[test]
+    fn regression_a_printed_manipulation_with_a_lone_star_parses_back() {
+        // Found by cargo-fuzz: `give** *` kept its `*` on the first pass only.
+        let text = "\n\n\ngive** *\ngi*ve ";
+        let actions = parse(text).unwrap();
+        assert_eq!(parse(&print(&actions)).unwrap(), actions);
     }
 
     #[test]
