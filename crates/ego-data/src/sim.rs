@@ -125,8 +125,7 @@ pub fn sim_units(config: &SimConfig) -> Result<Vec<(String, Arc<Episode>)>> {
 pub fn sim_unit(config: &SimConfig, episode: &Episode, cx: &mut UnitContext<'_>) -> Result<()> {
     // The benchmark's world seed for run 1, so data and `egoactor bench` see the same episode.
     // Run 1 of the benchmark: the same world the bench's first run sees.
-    let options = episode.world_options(1, config.noise);
-    let mut io = SimIo::new(episode.world(options)?);
+    let mut io = SimIo::for_episode(episode, 1, config.noise)?;
     // The benchmark's seed for run 1 of this episode.
     let seed = ego_rng::derive_seed(config.seed, &episode.id, 1);
     let drive = match config.policy {

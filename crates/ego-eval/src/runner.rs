@@ -105,8 +105,7 @@ pub fn run_episode_with(
     config: &BenchConfig,
     on_step: &mut dyn FnMut(&StepRecord),
 ) -> Result<EpisodeResult> {
-    let options = episode.world_options(run, config.noise);
-    let mut io = SimIo::new(episode.world(options)?);
+    let mut io = SimIo::for_episode(episode, run, config.noise)?;
     // Each run of each episode has its own seed; a rerun repeats it.
     let seed = ego_rng::derive_seed(config.seed, &episode.id, run as u64);
     let policy = config.policy.build(episode, &io.world, seed)?;
@@ -118,6 +117,7 @@ pub fn run_episode_with(
     let mut w = lock(&io.world);
     let pose = w.pose_in_world();
     let goal = episode.goal;
+    let options = *w.options();
     let grid = NavGrid::new(&w.scene().clone(), &options.body);
     let distance_geodesic = grid.geodesic_distance((pose.x, pose.y), (goal.x, goal.y));
     let verdict = episode.rule.check(&w, record.ended_by_policy);

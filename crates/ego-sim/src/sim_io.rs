@@ -42,6 +42,19 @@ impl SimIo {
         SimIo::shared(Arc::new(Mutex::new(world)))
     }
 
+    /// The agent's parts for run `run` of `episode`: its world with the noise
+    /// drawn for that run ([`crate::Episode::world_options`]), the one setup the
+    /// benchmark and the data builders share.
+    pub fn for_episode(
+        episode: &crate::task::Episode,
+        run: usize,
+        noise: crate::body::NoiseMode,
+    ) -> crate::error::Result<SimIo> {
+        Ok(SimIo::new(
+            episode.world(episode.world_options(run, noise))?,
+        ))
+    }
+
     /// The agent's parts for a world that others (the oracle) also read.
     pub fn shared(world: SharedWorld) -> SimIo {
         SimIo {
