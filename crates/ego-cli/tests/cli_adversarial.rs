@@ -306,3 +306,26 @@ fn options_out_of_range_are_usage_errors_naming_the_range() {
         );
     }
 }
+
+#[test]
+fn negative_numbers_are_values_not_flags() {
+    let o = egoactor(&["f1", "-1 meters", "1 meters"], b"");
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout).trim(), "1.0000");
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("view.png");
+    let o = egoactor(
+        &[
+            "sim",
+            "render",
+            "--scene",
+            "gen:manip:0",
+            "--pose",
+            "-0.05,4.35,123",
+            "--out",
+            png.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+}

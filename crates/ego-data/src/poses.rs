@@ -88,7 +88,9 @@ pub fn decisions(
     let mut actions = Vec::new();
     let mut still = 0;
     let mut acc = MotionDelta::default();
-    let mut k = 1.0;
+    // The next key time is t0 + next_key·interval. Counted in integers: a float
+    // counter stops advancing at 2^53 and looped for ever on `-1e300, 1, 2…`.
+    let mut next_key: u64 = 1;
     for i in 1..poses.len() {
         add_delta(
             &mut acc,
@@ -96,9 +98,15 @@ pub fn decisions(
         );
         let rel = poses[i].t - t0;
         let mut key = i + 1 == poses.len();
-        while rel >= k * interval - 1e-9 {
+        // Key times passed by now: floor(rel / interval), saturating.
+        let passed = ((rel + 1e-9) / interval).floor();
+        if passed >= next_key as f64 {
             key = true;
-            k += 1.0;
+            next_key = if passed >= u64::MAX as f64 {
+                u64::MAX
+            } else {
+                passed as u64 + 1
+            };
         }
         if !key {
             continue;
@@ -226,10 +234,16 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
 
 /// Builds (or resumes) a dataset from one video's poses in `dir`.
 pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) -> Result<Manifest> {
-    if !(config.interval.is_finite() && config.interval > 0.0) {
+    if !(config.interval.is_finite() && (0.01..=3600.0).contains(&config.interval)) {
         return Err(Error::Option(format!(
-            "--interval must be positive, got {}",
+            "--interval must be in [0.01, 3600] seconds, got {}",
             config.interval
+        )));
+    }
+    if !(config.kitti_fps.is_finite() && (0.1..=1000.0).contains(&config.kitti_fps)) {
+        return Err(Error::Option(format!(
+            "--kitti-fps must be in [0.1, 1000] frames per second, got {}",
+            config.kitti_fps
         )));
     }
     let unit = config

@@ -148,3 +148,29 @@ fn a_rerun_writes_the_same_bytes() {
         .to_string();
     assert!(e.contains("other arguments"), "{e}");
 }
+
+#[test]
+fn regression_extreme_timestamps_and_rates_end_or_are_refused() {
+    // A float key counter stopped advancing at 2^53: `-1e300, 1, 2…` looped for ever.
+    let text = "-1e300 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n2 1 0 0 0 0 0 1\n";
+    let poses =
+        ego_data::parse_trajectory(text, std::path::Path::new("t.tum"), PoseFormat::Tum).unwrap();
+    let t = std::time::Instant::now();
+    let (frames, _, _) = decisions(&poses, 1.5, MotionFrame::Camera, &Thresholds::default());
+    assert!(t.elapsed() < std::time::Duration::from_secs(5));
+    assert_eq!(frames.first(), Some(&0));
+    let out = tempfile::tempdir().unwrap();
+    for (interval, fps, named) in [
+        (1e-300, 10.0, "--interval"),
+        (1.5, 1e-300, "--kitti-fps"),
+        (1.5, 0.0, "--kitti-fps"),
+    ] {
+        let mut c = config();
+        c.interval = interval;
+        c.kitti_fps = fps;
+        let e = build_poses(out.path(), &c, &NoProgress)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(named) && e.contains("must be in ["), "{e}");
+    }
+}

@@ -152,14 +152,30 @@ impl HttpPolicy {
             let failure = match req.send(body) {
                 Ok(mut resp) => {
                     let status = resp.status().as_u16();
-                    match resp
-                        .body_mut()
-                        .with_config()
-                        .limit(MAX_BODY)
-                        .read_to_string()
-                    {
-                        Ok(text) if (200..300).contains(&status) => return Ok((text, attempts)),
-                        Ok(text) => {
+                    match resp.body_mut().with_config().limit(MAX_BODY).read_to_vec() {
+                        // A well-formed answer is never retried: say what came back.
+                        Ok(bytes) if (200..300).contains(&status) => {
+                            return match String::from_utf8(bytes) {
+                                Ok(text) => Ok((text, attempts)),
+                                Err(e) => Err(Error::BadResponse {
+                                    url: self.url.clone(),
+                                    message: format!(
+                                        "HTTP {status} answer is not UTF-8 (invalid byte at offset {})",
+                                        e.utf8_error().valid_up_to()
+                                    ),
+                                }),
+                            };
+                        }
+                        Err(ureq::Error::BodyExceedsLimit(limit)) => {
+                            return Err(Error::BadResponse {
+                                url: self.url.clone(),
+                                message: format!(
+                                    "HTTP {status} answer is longer than the limit of {limit} bytes"
+                                ),
+                            });
+                        }
+                        Ok(bytes) => {
+                            let text = String::from_utf8_lossy(&bytes);
                             let err = Error::Status {
                                 url: self.url.clone(),
                                 status,

@@ -32,6 +32,7 @@ impl Got {
 
 enum Reply {
     Answer(u16, String),
+    Bytes(u16, Vec<u8>),
     Hang(Duration),
 }
 
@@ -68,6 +69,10 @@ fn serve(replies: Vec<Reply>) -> (String, mpsc::Receiver<Got>) {
                             .with_status_code(status)
                             .with_header(ct),
                     );
+                }
+                Reply::Bytes(status, bytes) => {
+                    let _ =
+                        req.respond(tiny_http::Response::from_data(bytes).with_status_code(status));
                 }
                 Reply::Hang(d) => {
                     thread::sleep(d);
@@ -410,4 +415,30 @@ fn an_episode_sends_one_derived_seed_per_step_and_a_one_off_request_none() {
         Some(a),
         "a rerun of the episode repeats its seeds"
     );
+}
+
+#[test]
+fn a_well_formed_answer_that_cannot_be_read_is_said_as_it_is_and_not_retried() {
+    // Regression: a 200 over the size limit or not UTF-8 was "cannot reach ... after 3 attempts".
+    let cases = [
+        (b"{\"choices\": \"\xff\xfe\"}".to_vec(), "not UTF-8"),
+        (vec![b' '; (16 << 20) + 10], "longer than the limit"),
+    ];
+    for (body, said) in cases {
+        let (url, rx) = serve(vec![
+            Reply::Bytes(200, body),
+            Reply::Answer(200, completion("Stop and no action")),
+        ]);
+        let e = HttpPolicy::new(config(&url))
+            .unwrap()
+            .decide(&sample(1))
+            .unwrap_err();
+        assert!(matches!(e, Error::BadResponse { .. }), "{e}");
+        assert!(e.to_string().contains(said), "{e}");
+        rx.recv().unwrap();
+        assert!(
+            rx.recv_timeout(Duration::from_millis(300)).is_err(),
+            "a well-formed answer was retried"
+        );
+    }
 }

@@ -5,9 +5,11 @@ use std::io::Write;
 /// Prints the unigram F1 of PREDICTED against REFERENCE with 4 decimals.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The predicted text.
+    /// The predicted text (may start with `-`: `"-1 meters"`).
+    #[arg(allow_hyphen_values = true)]
     predicted: String,
     /// The reference text.
+    #[arg(allow_hyphen_values = true)]
     reference: String,
 }
 

@@ -12,7 +12,11 @@ pub struct Args {
     #[arg(long, value_name = "FILE|gen:SUITE:SEED")]
     scene: String,
     /// `X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]]`; default: the generated episode's start.
-    #[arg(long, value_name = "X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]]")]
+    #[arg(
+        long,
+        value_name = "X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]]",
+        allow_hyphen_values = true
+    )]
     pose: Option<String>,
     /// Output PNG.
     #[arg(long, value_name = "FILE")]

@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE|gen:SUITE:SEED")]
     scene: String,
     /// `X,Y,YAW_DEG[,PITCH_DEG[,HEIGHT]]`; default: the generated episode's start.
-    #[arg(long, value_name = "X,Y,YAW_DEG")]
+    #[arg(long, value_name = "X,Y,YAW_DEG", allow_hyphen_values = true)]
     start: Option<String>,
     /// Action text, e.g. "Turn left 20.0 degrees; Move forward 0.60 meters".
     #[arg(long)]
