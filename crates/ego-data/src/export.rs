@@ -154,6 +154,24 @@ pub fn export(
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
+    // Refuse before creating anything: an export inside the dataset could
+    // overwrite its manifest or shards (`--out DS/manifest.json`).
+    let mut existing = out_dir.as_path();
+    while !existing.exists() {
+        existing = existing.parent().unwrap_or(Path::new("."));
+        if existing.as_os_str().is_empty() {
+            existing = Path::new(".");
+        }
+    }
+    if canonical(existing)?.starts_with(&dir) {
+        return Err(Error::input(
+            out,
+            format!(
+                "is inside the dataset folder {}: write the export elsewhere",
+                dir.display()
+            ),
+        ));
+    }
     std::fs::create_dir_all(&out_dir).map_err(|e| Error::io("create folder", &out_dir, e))?;
     let out_dir = canonical(&out_dir)?;
     let prompt = Prompt::default();

@@ -46,13 +46,28 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io("read", path, e))
 }
 
-/// Reads JSON, gunzipping when the file name ends in `.gz`.
+/// The most a `.gz` input may decompress to, bytes (1 GiB: VLN-CE's largest
+/// split, R2R train, is about 30 MB of JSON). A gzip bomb stops here.
+pub const MAX_GUNZIPPED: u64 = 1 << 30;
+
+/// Reads JSON, gunzipping when the file name ends in `.gz` (at most
+/// [`MAX_GUNZIPPED`] bytes).
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    read_json_limited(path, MAX_GUNZIPPED)
+}
+
+fn read_json_limited<T: serde::de::DeserializeOwned>(path: &Path, limit: u64) -> Result<T> {
     let bytes = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
     let text = if path.extension().is_some_and(|e| e == "gz") {
         let mut s = String::new();
-        std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&bytes[..]), &mut s)
-            .map_err(|e| Error::io("gunzip", path, e))?;
+        let mut gz = std::io::Read::take(flate2::read::GzDecoder::new(&bytes[..]), limit + 1);
+        std::io::Read::read_to_string(&mut gz, &mut s).map_err(|e| Error::io("gunzip", path, e))?;
+        if s.len() as u64 > limit {
+            return Err(Error::input(
+                path,
+                format!("decompresses to more than {limit} bytes (the limit for .gz inputs)"),
+            ));
+        }
         s
     } else {
         String::from_utf8(bytes).map_err(|_| Error::input(path, "not UTF-8 text"))?
@@ -97,6 +112,20 @@ pub(crate) fn unit_id(raw: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_gzip_bomb_stops_at_the_limit() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bomb.json.gz");
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        std::io::Write::write_all(&mut gz, &vec![b' '; 4 << 20]).unwrap();
+        std::fs::write(&p, gz.finish().unwrap()).unwrap();
+        let e = read_json_limited::<serde_json::Value>(&p, 1 << 20)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than 1048576 bytes"), "{e}");
+        assert!(e.contains("bomb.json.gz"), "{e}");
+    }
 
     #[test]
     fn atomic_write_leaves_no_temp_and_stale_temps_are_removed() {

@@ -151,3 +151,22 @@ fn an_image_count_mismatch_names_shard_and_line() {
     assert!(e.contains("3 <image> marks for 2 images"), "{e}");
     assert!(e.ends_with("shard-00000.jsonl:2"), "{e}");
 }
+
+#[test]
+fn regression_an_export_inside_the_dataset_is_refused_and_writes_nothing() {
+    // `--out DS/manifest.json` overwrote the input's own manifest and exited 0.
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let manifest = std::fs::read(ds.join("manifest.json")).unwrap();
+    for out in [ds.join("manifest.json"), ds.join("new/folder/x.jsonl")] {
+        let e = export(&ds, &out, ExportFormat::MsSwift, &Balance::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("inside the dataset folder"), "{e}");
+    }
+    assert_eq!(std::fs::read(ds.join("manifest.json")).unwrap(), manifest);
+    assert!(
+        !ds.join("new").exists(),
+        "nothing was created inside the dataset"
+    );
+}

@@ -455,12 +455,36 @@ pub fn object_size(kind: &str) -> [f64; 3] {
     }
 }
 
+/// The largest scene file read, bytes (64 MiB; a generated scene is a few kilobytes).
+pub const MAX_SCENE_BYTES: u64 = 64 << 20;
+
 impl Scene {
-    /// Reads and validates a scene file.
+    /// Reads and validates a scene file of at most [`MAX_SCENE_BYTES`]
+    /// (`--scene /dev/zero` is refused, not read for ever).
     pub fn from_file(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        let io = |source| Error::Io {
             path: path.to_path_buf(),
             source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(file, MAX_SCENE_BYTES + 1),
+            &mut bytes,
+        )
+        .map_err(io)?;
+        if bytes.len() as u64 > MAX_SCENE_BYTES {
+            return Err(Error::Scene {
+                origin: path.display().to_string(),
+                message: format!("more than {MAX_SCENE_BYTES} bytes (the limit for scene files)"),
+            });
+        }
+        let text = String::from_utf8(bytes).map_err(|e| Error::Scene {
+            origin: path.display().to_string(),
+            message: format!(
+                "not UTF-8 (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
+            ),
         })?;
         Scene::from_json(&text, &path.display().to_string())
     }

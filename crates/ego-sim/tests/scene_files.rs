@@ -72,3 +72,13 @@ fn errors_name_the_file_and_the_field() {
         .to_string();
     assert!(e.contains("/no/such/scene.json"), "{e}");
 }
+
+#[test]
+fn regression_an_endless_scene_file_is_refused_at_the_size_limit() {
+    // `--scene /dev/zero` used to read for ever.
+    let e = ego_sim::Scene::from_file(std::path::Path::new("/dev/zero"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("the limit for scene files"), "{e}");
+    assert!(e.contains(&ego_sim::MAX_SCENE_BYTES.to_string()), "{e}");
+}
