@@ -46,7 +46,7 @@ pub(crate) fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io("read", path, e))
 }
 
-/// The most a `.gz` input may decompress to, bytes (1 GiB: VLN-CE's largest
+/// The most a `.gz` input may decompress to, bytes (one gibibyte: VLN-CE's largest
 /// split, R2R train, is about 30 MB of JSON). A gzip bomb stops here.
 pub const MAX_GUNZIPPED: u64 = 1 << 30;
 

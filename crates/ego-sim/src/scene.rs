@@ -455,7 +455,7 @@ pub fn object_size(kind: &str) -> [f64; 3] {
     }
 }
 
-/// The largest scene file read, bytes (64 MiB; a generated scene is a few kilobytes).
+/// The largest scene file read, bytes (64 mebibytes; a generated scene is a few kilobytes).
 pub const MAX_SCENE_BYTES: u64 = 64 << 20;
 
 impl Scene {
