@@ -112,7 +112,9 @@ fn poses_build_and_export_from_the_command_line() {
         .output()
         .unwrap());
     assert!(said.starts_with("3 samples in 1 shards"), "{said}");
-    let file = out.join("export/swift.jsonl");
+    // Beside the dataset: an output inside it is refused (issue 16).
+    let exported = scratch("poses-export");
+    let file = exported.join("swift.jsonl");
     let said = ok(&bin()
         .args([
             "data",
@@ -128,6 +130,7 @@ fn poses_build_and_export_from_the_command_line() {
     assert!(said.starts_with("4 records from 3 samples"), "{said}");
     assert_eq!(std::fs::read_to_string(&file).unwrap().lines().count(), 4);
     let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&exported);
 }
 
 #[test]
