@@ -98,21 +98,26 @@ fn moving_requests(stdout: &str) -> Vec<Value> {
         .collect()
 }
 
+/// A usage error of `command` on `input`: exit 2 and nothing on stdout.
+fn refused(o: &Output, command: &str, input: &str) {
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{command} {input:?}: {}",
+        text(&o.stdout)
+    );
+    assert!(
+        o.stdout.is_empty(),
+        "{command} {input:?} printed {}",
+        text(&o.stdout)
+    );
+}
+
 #[test]
 fn junk_never_parses_plans_or_moves_the_robot() {
     for junk in JUNK {
         let o = egoactor(&["parse", "--json"], junk.as_bytes());
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "parse {junk:?}: {}",
-            text(&o.stdout)
-        );
-        assert!(
-            o.stdout.is_empty(),
-            "parse {junk:?} printed {}",
-            text(&o.stdout)
-        );
+        refused(&o, "parse", junk);
         let err = text(&o.stderr);
         assert!(err.starts_with("error: "), "{junk:?}: {err}");
         assert!(
@@ -121,17 +126,7 @@ fn junk_never_parses_plans_or_moves_the_robot() {
         );
 
         let o = egoactor(&["plan", "--json", "--actions", junk], b"");
-        assert_eq!(
-            o.status.code(),
-            Some(2),
-            "plan {junk:?}: {}",
-            text(&o.stdout)
-        );
-        assert!(
-            o.stdout.is_empty(),
-            "plan {junk:?} printed {}",
-            text(&o.stdout)
-        );
+        refused(&o, "plan", junk);
 
         let o = egoactor(
             &["run", "--robot", "g1", "--dry-run", "--actions", junk],
