@@ -240,13 +240,33 @@ struct Video<'a> {
 }
 
 impl Video<'_> {
-    fn frame_path(&self, f: usize) -> PathBuf {
+    fn frame_dir(&self) -> PathBuf {
         self.config
             .frames
             .join("videos")
             .join(&self.unit.video)
             .join(&self.unit.camera)
-            .join(format!("img_{:05}.jpg", f + 1))
+    }
+
+    fn frame_path(&self, f: usize) -> PathBuf {
+        self.frame_dir().join(format!("img_{:05}.jpg", f + 1))
+    }
+
+    /// Frames the video has: one past the highest `img_NNNNN.jpg` (0 without any).
+    fn frame_count(&self) -> usize {
+        let Ok(entries) = std::fs::read_dir(self.frame_dir()) else {
+            return 0;
+        };
+        entries
+            .filter_map(|e| {
+                let name = e.ok()?.file_name().into_string().ok()?;
+                name.strip_prefix("img_")?
+                    .strip_suffix(".jpg")?
+                    .parse::<usize>()
+                    .ok()
+            })
+            .max()
+            .unwrap_or(0)
     }
 
     fn frame(&self, f: usize) -> Result<PathBuf> {
@@ -310,13 +330,25 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
         poses: load_poses(config, u)?,
     };
     let stride = config.stride.max(1);
-    let names: Vec<String> = u
+    // Annotations outside the video's frames are skipped, so that no loop or
+    // allocation follows a frame index the data does not have (an action at
+    // frame 1e10, an interval [0, 1e13]).
+    let frames = video.frame_count();
+    let actions: Vec<Interval> = u
         .actions
         .iter()
-        .map(|a| clean_action_name(&a.name))
+        .filter(|a| {
+            let inside = a.start < frames && a.end <= frames;
+            if !inside {
+                cx.skip("action_beyond_last_frame");
+            }
+            inside
+        })
+        .cloned()
         .collect();
+    let names: Vec<String> = actions.iter().map(|a| clean_action_name(&a.name)).collect();
     let group = config.group.max(1);
-    for (c, chunk) in u.actions.chunks(group).enumerate() {
+    for (c, chunk) in actions.chunks(group).enumerate() {
         let first = c * group;
         let chunk_names = &names[first..first + chunk.len()];
         let mut rng = Rng::derive(config.seed, cx.unit(), c as u64);
@@ -329,11 +361,7 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
             }
             s
         };
-        let prev_end = if first > 0 {
-            u.actions[first - 1].end
-        } else {
-            0
-        };
+        let prev_end = if first > 0 { actions[first - 1].end } else { 0 };
         let start = chunk[0].start.saturating_sub(config.lead).max(prev_end);
         let last_end = chunk.iter().map(|a| a.end).max().unwrap_or(start);
         let inside = |f: usize| chunk.iter().any(|a| a.start <= f && f < a.end);

@@ -182,3 +182,29 @@ fn template_names_are_cleaned() {
     );
     assert_eq!(ego_data::clean_action_name("open  [fridge]"), "Open fridge");
 }
+
+#[test]
+fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
+    // An interval [0, 1e13] looped over 2e12 frames; an action at frame 1e10 allocated 1.6 GB.
+    let root = tempfile::tempdir().unwrap();
+    let intervals = root.path().join("far.json");
+    std::fs::write(
+        &intervals,
+        r#"{"v1": {"P1": [["Open [tank] using [hand]", 0, 10000000000000, "t"],
+                          ["Get [tank] from [table] using [hand]", 10000000000, 10000000010, "t"]]}}"#,
+    )
+    .unwrap();
+    let mut c = config(false);
+    c.intervals = intervals;
+    let out = tempfile::tempdir().unwrap();
+    let t = std::time::Instant::now();
+    let m = build_egotaskqa(out.path(), &c, 16, &NoProgress).unwrap();
+    assert!(t.elapsed() < std::time::Duration::from_secs(20));
+    assert_eq!(m.samples, 0);
+    assert_eq!(
+        m.skipped.get("action_beyond_last_frame"),
+        Some(&2),
+        "{:?}",
+        m.skipped
+    );
+}
