@@ -170,3 +170,47 @@ fn regression_an_export_inside_the_dataset_is_refused_and_writes_nothing() {
         "nothing was created inside the dataset"
     );
 }
+
+/// The exports of the poses fixture (balanced turn ×1.5, NLA ×3), in every
+/// format, against `tests/data/export/`: streaming the records out keeps the
+/// bytes the in-memory export wrote. `EGO_BLESS=1` rewrites the expected files
+/// (ms-swift's absolute paths are stored with the root as `$ROOT`).
+#[test]
+fn export_bytes_match_the_expected_files() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path().canonicalize().unwrap();
+    let ds = dataset(&root);
+    let balance = Balance {
+        turn_factor: 1.5,
+        nla_factor: 3.0,
+    };
+    let bless = std::env::var_os("EGO_BLESS").is_some();
+    for (format, name) in [
+        (ExportFormat::LlamaFactory, "llamafactory.json"),
+        (ExportFormat::MsSwift, "ms-swift.jsonl"),
+        (ExportFormat::QwenVl, "qwen-vl.json"),
+    ] {
+        let out = root.join(name);
+        export(&ds, &out, format, &balance).unwrap();
+        let mut files = vec![(name.to_string(), out)];
+        if format == ExportFormat::LlamaFactory {
+            files.push(("dataset_info.json".into(), root.join("dataset_info.json")));
+        }
+        for (name, path) in files {
+            let got = std::fs::read_to_string(&path)
+                .unwrap()
+                .replace(root.to_str().unwrap(), "$ROOT");
+            let expected = data("export").join(&name);
+            if bless {
+                std::fs::create_dir_all(expected.parent().unwrap()).unwrap();
+                std::fs::write(&expected, &got).unwrap();
+            }
+            assert_eq!(
+                got,
+                std::fs::read_to_string(&expected).unwrap(),
+                "{name} differs from {}",
+                expected.display()
+            );
+        }
+    }
+}

@@ -5,7 +5,9 @@ Rerun from the repository root (needs Pillow):
 
     python3 crates/ego-data/tests/data/make_fixtures.py
 
-Everything under crates/ego-data/tests/data/ except this script is rewritten.
+Everything under poses/, egotaskqa/ and vlnce/ is rewritten. export/ is not
+written here: it holds the expected bytes of the exports of the poses fixture,
+rewritten by `EGO_BLESS=1 cargo test -p ego-data --test export export_bytes`.
 Frames are 32x24 JPEGs whose colour encodes the frame number, so a test can
 tell frames apart after resizing.
 
