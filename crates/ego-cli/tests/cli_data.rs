@@ -129,6 +129,39 @@ fn poses_build_and_export_from_the_command_line() {
         .unwrap());
     assert!(said.starts_with("4 records from 3 samples"), "{said}");
     assert_eq!(std::fs::read_to_string(&file).unwrap().lines().count(), 4);
+    // A shard changed after its build: export refuses it, a rerun rebuilds it
+    // and says so (issue 16: it passed as complete).
+    let shard = out.join("shard-00000.jsonl");
+    let good = std::fs::read(&shard).unwrap();
+    std::fs::write(&shard, &good[..good.len() / 2]).unwrap();
+    let o = bin()
+        .args(["data", "export", "--format", "ms-swift", "--in"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("shard-00000.jsonl"),
+        "{err}"
+    );
+    assert!(err.contains("the manifest lists"), "{err}");
+    let o = bin()
+        .args(["data", "poses", "--trajectory"])
+        .arg(fixture("poses/turn_then_forward.tum"))
+        .args(["--frames", &fixture("poses/frames")])
+        .args(["--annotations", &fixture("poses/annotations.json")])
+        .args(["--out", &out.display().to_string()])
+        .output()
+        .unwrap();
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("note: rebuilding") && err.contains("shard-00000.jsonl"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&shard).unwrap(), good);
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&exported);
 }

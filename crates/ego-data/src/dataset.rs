@@ -14,8 +14,10 @@
 //! episode, a video, a VLN-CE episode) is built on its own from its inputs;
 //! units of a shard run in parallel and are written in unit order. A shard
 //! file appears whole (temp file + rename) and is then listed in the
-//! manifest; a rerun with the same arguments skips the listed shards, removes
-//! temp files a killed run left, and rebuilds the rest to the same bytes.
+//! manifest with its size and SHA-256; a rerun with the same arguments skips
+//! the listed shards whose bytes still match, removes temp files a killed run
+//! left, and rebuilds the rest (a shard missing, cut short or changed
+//! included, reported through [`Progress::note`]) to the same bytes.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -49,6 +51,9 @@ pub trait Progress: Sync {
     fn start(&self, _units: usize) {}
     /// A unit finished with `samples` samples.
     fn unit_done(&self, _samples: usize) {}
+    /// Something the user should know that is not an error (a listed shard
+    /// that no longer matches its checksum is rebuilt).
+    fn note(&self, _message: &str) {}
 }
 
 /// A [`Progress`] that reports nothing.
@@ -175,26 +180,7 @@ pub fn build<U: Sync>(
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io("create folder", dir, e))?;
     remove_stale_temps(dir)?;
-    let mut manifest = Manifest {
-        format: DATASET_FORMAT.into(),
-        tool: concat!("ego-data ", env!("CARGO_PKG_VERSION")).into(),
-        source: spec.source.clone(),
-        params: spec.params.clone(),
-        seed: spec.seed,
-        images: ImagesInfo {
-            recent_height: spec.images.recent_height,
-            history_height: spec.images.history_height,
-            jpeg_quality: spec.images.jpeg_quality,
-        },
-        shard_size: spec.shard_size,
-        complete: false,
-        units: units.len(),
-        samples: 0,
-        counts: BTreeMap::new(),
-        samples_with: BTreeMap::new(),
-        skipped: BTreeMap::new(),
-        shards: Vec::new(),
-    };
+    let mut manifest = new_manifest(spec, units.len());
     let manifest_path = dir.join("manifest.json");
     if manifest_path.exists() {
         let old = Manifest::read(dir)?;
@@ -203,10 +189,7 @@ pub fn build<U: Sync>(
                 path: manifest_path,
             });
         }
-        // Trust a listed shard only while its file is there.
-        manifest.shards = (old.shards.into_iter())
-            .filter(|s| dir.join(&s.file).is_file())
-            .collect();
+        manifest.shards = trusted_shards(dir, old, progress);
     }
     let chunks: Vec<&[(String, U)]> = units.chunks(spec.shard_size).collect();
     let done: std::collections::HashSet<String> =
@@ -240,6 +223,8 @@ pub fn build<U: Sync>(
             .collect::<Result<_>>()?;
         let mut info = ShardInfo {
             file: file.clone(),
+            bytes: None,
+            sha256: None,
             units: chunk.iter().map(|(id, _)| id.clone()).collect(),
             samples: 0,
             counts: BTreeMap::new(),
@@ -260,6 +245,8 @@ pub fn build<U: Sync>(
                 }
             }
         }
+        info.bytes = Some(text.len() as u64);
+        info.sha256 = Some(crate::files::sha256_hex(text.as_bytes()));
         write_atomic(&dir.join(&file), text.as_bytes())?;
         manifest.shards.push(info);
         manifest.shards.sort_by(|a, b| a.file.cmp(&b.file));
@@ -272,13 +259,79 @@ pub fn build<U: Sync>(
     Ok(manifest)
 }
 
+/// The shards of an earlier run's manifest that can be kept: those whose file
+/// still has the listed size and SHA-256. The rest are left to rebuild, each
+/// with a note (a `/1` manifest lists no checksums: all of its are rebuilt).
+fn trusted_shards(dir: &Path, old: Manifest, progress: &dyn Progress) -> Vec<ShardInfo> {
+    if !old.has_checksums() {
+        if !old.shards.is_empty() {
+            progress.note(&format!(
+                "{}: a {} manifest lists no shard checksums; rebuilding its {} shards to verify them",
+                dir.join("manifest.json").display(),
+                old.format,
+                old.shards.len()
+            ));
+        }
+        return Vec::new();
+    }
+    (old.shards.into_iter())
+        .filter(|s| {
+            let path = dir.join(&s.file);
+            let why = match std::fs::read(&path) {
+                Ok(bytes) => match s.verify(&bytes) {
+                    Ok(()) => return true,
+                    Err(why) => why,
+                },
+                Err(e) => format!("cannot read it ({e})"),
+            };
+            progress.note(&format!("rebuilding {}: {why}", path.display()));
+            false
+        })
+        .collect()
+}
+
+/// The manifest of a build not yet started.
+fn new_manifest(spec: &BuildSpec, units: usize) -> Manifest {
+    Manifest {
+        format: DATASET_FORMAT.into(),
+        tool: concat!("ego-data ", env!("CARGO_PKG_VERSION")).into(),
+        source: spec.source.clone(),
+        params: spec.params.clone(),
+        seed: spec.seed,
+        images: ImagesInfo {
+            recent_height: spec.images.recent_height,
+            history_height: spec.images.history_height,
+            jpeg_quality: spec.images.jpeg_quality,
+        },
+        shard_size: spec.shard_size,
+        complete: false,
+        units,
+        samples: 0,
+        counts: BTreeMap::new(),
+        samples_with: BTreeMap::new(),
+        skipped: BTreeMap::new(),
+        shards: Vec::new(),
+    }
+}
+
 fn shard_name(i: usize) -> String {
     format!("shard-{i:05}.jsonl")
 }
 
 /// Reads every sample of a dataset folder, in shard order, with image paths
-/// resolving against the folder. Errors name the shard and line.
+/// resolving against the folder. Errors name the shard and line; a shard
+/// whose size or SHA-256 differs from the manifest's is refused, naming it.
 pub fn read_samples(dir: &Path) -> Result<Vec<(PathBuf, usize, Sample)>> {
+    let mut out = Vec::new();
+    for_each_sample(dir, |path, line, sample| {
+        out.push((path.to_path_buf(), line, sample));
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// The manifest of a dataset folder whose build finished.
+pub(crate) fn complete_manifest(dir: &Path) -> Result<Manifest> {
     let manifest = Manifest::read(dir)?;
     if !manifest.complete {
         return Err(Error::input(
@@ -286,10 +339,39 @@ pub fn read_samples(dir: &Path) -> Result<Vec<(PathBuf, usize, Sample)>> {
             "the dataset build did not finish; rerun the builder with the same arguments to complete it",
         ));
     }
-    let mut out = Vec::new();
+    Ok(manifest)
+}
+
+/// Calls `f` with each sample of a finished dataset folder (shard, line from
+/// 1, sample), one shard in memory at a time, each checked against its size
+/// and SHA-256 before its first line is used. Returns how many shards had no
+/// checksum to check (a [`DATASET_FORMAT_V1`](crate::DATASET_FORMAT_V1) manifest).
+pub(crate) fn for_each_sample(
+    dir: &Path,
+    mut f: impl FnMut(&Path, usize, Sample) -> Result<()>,
+) -> Result<usize> {
+    let manifest = complete_manifest(dir)?;
+    let mut unverified = 0;
     for shard in &manifest.shards {
         let path = dir.join(&shard.file);
-        let text = crate::files::read_text(&path)?;
+        let bytes = std::fs::read(&path).map_err(|e| Error::io("read", &path, e))?;
+        if manifest.has_checksums() {
+            shard.verify(&bytes).map_err(|why| {
+                Error::input(
+                    &path,
+                    format!(
+                        "{why} (changed since it was built; rerun the builder with the same arguments to rebuild it)"
+                    ),
+                )
+            })?;
+        } else {
+            unverified += 1;
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let valid = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+            let line = 1 + std::str::from_utf8(valid).map_or(0, |t| t.matches('\n').count());
+            Error::line(&path, line, "not UTF-8 text")
+        })?;
         for (i, line) in text.lines().enumerate() {
             if line.trim().is_empty() {
                 continue;
@@ -297,8 +379,8 @@ pub fn read_samples(dir: &Path) -> Result<Vec<(PathBuf, usize, Sample)>> {
             let sample = Sample::from_json(line)
                 .map_err(|e| Error::line(&path, i + 1, e.to_string()))?
                 .with_base_dir(dir);
-            out.push((path.clone(), i + 1, sample));
+            f(&path, i + 1, sample)?;
         }
     }
-    Ok(out)
+    Ok(unverified)
 }

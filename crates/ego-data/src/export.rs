@@ -17,6 +17,15 @@
 //! folder when the dataset lies below it (their loaders resolve against the
 //! dataset folder / `data_path`), else absolute.
 //!
+//! Image paths in samples must lie inside the dataset folder: relative,
+//! without `..`, and not a link out of it (`../../etc/passwd`, `/etc/hostname`
+//! and `images/x.jpg -> /etc/passwd` are refused, naming shard, line and path).
+//!
+//! Records are written as they are made, through a temp file renamed over
+//! the output at the end: memory holds one shard and one record whatever the
+//! balancing, and a failed export leaves the output as it was. Each shard is
+//! checked against the size and SHA-256 the manifest lists before it is read.
+//!
 //! Balancing: a sample whose target has a turn is written `turn_factor`
 //! times, one with an NLA (stop included) `nla_factor` times, the larger when
 //! both. Fractional factors are spread evenly and deterministically: the
@@ -28,9 +37,9 @@ use std::path::{Component, Path, PathBuf};
 use ego_context::{IMAGE_PLACEHOLDER, ImageRef, Prompt, Sample};
 use serde_json::{Value, json};
 
-use crate::dataset::read_samples;
+use crate::dataset::{complete_manifest, for_each_sample};
 use crate::error::{Error, Result};
-use crate::files::write_atomic;
+use crate::files::{AtomicFile, write_atomic};
 use crate::manifest::target_flags;
 
 /// The trainer format.
@@ -91,26 +100,37 @@ impl Balance {
 
 /// Copies of each sample, in order, under the balancing rule.
 pub fn balance_copies(targets: &[Option<String>], balance: &Balance) -> Vec<usize> {
-    let mut sum = 0.0f64;
-    targets
-        .iter()
-        .map(|t| {
-            let actions = t
-                .as_deref()
-                .and_then(|t| ego_action::parse(t).ok())
-                .unwrap_or_default();
-            let (turn, nla) = target_flags(&actions);
-            let f = match (turn, nla) {
-                (true, true) => balance.turn_factor.max(balance.nla_factor),
-                (true, false) => balance.turn_factor,
-                (false, true) => balance.nla_factor,
-                (false, false) => return 1,
-            };
-            let before = (sum + 1e-9).floor();
-            sum += f;
-            ((sum + 1e-9).floor() - before) as usize
-        })
-        .collect()
+    let mut b = Balancer::new(*balance);
+    targets.iter().map(|t| b.copies(t.as_deref())).collect()
+}
+
+/// The balancing rule one sample at a time (the running sum of factors).
+struct Balancer {
+    balance: Balance,
+    sum: f64,
+}
+
+impl Balancer {
+    fn new(balance: Balance) -> Balancer {
+        Balancer { balance, sum: 0.0 }
+    }
+
+    /// Copies of the next sample, whose target is `target`.
+    fn copies(&mut self, target: Option<&str>) -> usize {
+        let actions = target
+            .and_then(|t| ego_action::parse(t).ok())
+            .unwrap_or_default();
+        let (turn, nla) = target_flags(&actions);
+        let f = match (turn, nla) {
+            (true, true) => self.balance.turn_factor.max(self.balance.nla_factor),
+            (true, false) => self.balance.turn_factor,
+            (false, true) => self.balance.nla_factor,
+            (false, false) => return 1,
+        };
+        let before = (self.sum + 1e-9).floor();
+        self.sum += f;
+        ((self.sum + 1e-9).floor() - before) as usize
+    }
 }
 
 /// What an export wrote.
@@ -120,6 +140,9 @@ pub struct ExportSummary {
     pub samples: usize,
     /// Records written (after balancing).
     pub records: usize,
+    /// Shards read without a size and SHA-256 to check them against (a
+    /// [`DATASET_FORMAT_V1`](crate::DATASET_FORMAT_V1) manifest; rerunning the builder adds them).
+    pub unverified_shards: usize,
 }
 
 fn canonical(p: &Path) -> Result<PathBuf> {
@@ -149,7 +172,7 @@ pub fn export(
 ) -> Result<ExportSummary> {
     balance.check()?;
     let dir = canonical(input)?;
-    let samples = read_samples(&dir)?;
+    complete_manifest(&dir)?;
     let out_dir = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -175,37 +198,57 @@ pub fn export(
     std::fs::create_dir_all(&out_dir).map_err(|e| Error::io("create folder", &out_dir, e))?;
     let out_dir = canonical(&out_dir)?;
     let prompt = Prompt::default();
-    let targets: Vec<Option<String>> = samples.iter().map(|(_, _, s)| s.target.clone()).collect();
-    let copies = balance_copies(&targets, balance);
-    let mut records = Vec::new();
-    for ((shard, line, sample), n) in samples.iter().zip(copies) {
-        let rec =
-            record(&prompt, sample, &dir, &out_dir, format).map_err(|message| Error::Export {
-                message,
-                path: shard.clone(),
-                line: *line,
-            })?;
-        records.extend(std::iter::repeat_n(rec, n));
+    let mut balancer = Balancer::new(*balance);
+    let mut file = AtomicFile::create(out)?;
+    let mut records = 0;
+    let mut samples = 0;
+    // The JSON array is written as `serde_json::to_string_pretty` writes a
+    // `Vec` of the records (the bytes of the in-memory exporter this replaced):
+    // `[`, each record pretty-printed one level in, `,` between, `\n]`.
+    let array = format != ExportFormat::MsSwift;
+    if array {
+        file.write(b"[")?;
     }
-    let text = if format == ExportFormat::MsSwift {
-        let mut s = String::new();
-        for r in &records {
-            s.push_str(&r.to_string());
-            s.push('\n');
+    let unverified_shards = for_each_sample(&dir, |shard, line, sample| {
+        samples += 1;
+        let n = balancer.copies(sample.target.as_deref());
+        let rec =
+            record(&prompt, &sample, &dir, &out_dir, format).map_err(|message| Error::Export {
+                message,
+                path: shard.to_path_buf(),
+                line,
+            })?;
+        let text = if array {
+            // JSON strings escape their newlines: each one here is layout.
+            serde_json::to_string_pretty(&rec)
+                .unwrap_or_default()
+                .replace('\n', "\n  ")
+        } else {
+            rec.to_string()
+        };
+        for _ in 0..n {
+            if array {
+                file.write(if records == 0 { b"\n  " } else { b",\n  " })?;
+                file.write(text.as_bytes())?;
+            } else {
+                file.write(text.as_bytes())?;
+                file.write(b"\n")?;
+            }
+            records += 1;
         }
-        s
-    } else {
-        let mut s = serde_json::to_string_pretty(&records).unwrap_or_default();
-        s.push('\n');
-        s
-    };
-    write_atomic(out, text.as_bytes())?;
+        Ok(())
+    })?;
+    if array {
+        file.write(if records == 0 { b"]\n" } else { b"\n]\n" })?;
+    }
+    file.commit()?;
     if format == ExportFormat::LlamaFactory {
         update_dataset_info(out, &out_dir)?;
     }
     Ok(ExportSummary {
-        samples: samples.len(),
-        records: records.len(),
+        samples,
+        records,
+        unverified_shards,
     })
 }
 
@@ -220,18 +263,17 @@ fn record(
         .filter(|t| !t.trim().is_empty())
         .ok_or("the sample has no target")?;
     let user = prompt.render_text(sample).map_err(|e| e.to_string())?;
-    let refs =
-        (sample.history.iter().map(|h| &h.image)).chain(sample.recent.iter().map(|r| &r.image));
+    let refs = (sample.history.iter().enumerate())
+        .map(|(i, h)| (format!("history[{i}]"), &h.image))
+        .chain((sample.recent.iter().enumerate()).map(|(i, r)| (format!("recent[{i}]"), &r.image)));
     let mut images = Vec::new();
-    for r in refs {
+    for (slot, r) in refs {
         let ImageRef::Path(p) = r else {
-            return Err("an image is not a file path (datasets hold files, not data: URLs)".into());
+            return Err(format!(
+                "{slot}: the image is not a file path (datasets hold files, not data: URLs)"
+            ));
         };
-        let abs = if p.is_absolute() {
-            p.clone()
-        } else {
-            dir.join(p)
-        };
+        let abs = inside_dataset(p, dir).map_err(|why| format!("{slot}: {why}"))?;
         let shown = match format {
             ExportFormat::MsSwift => abs,
             _ => relative_below(&abs, out_dir).unwrap_or(abs),
@@ -261,6 +303,30 @@ fn record(
             ],
         }),
     })
+}
+
+/// `dir/p` when the image path `p` names a file inside the dataset folder
+/// `dir` (canonical): relative, no `..`, and not a link out of it.
+fn inside_dataset(p: &Path, dir: &Path) -> std::result::Result<PathBuf, String> {
+    let lexical = !p.as_os_str().is_empty()
+        && p.components()
+            .all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if !lexical {
+        return Err(format!(
+            "image path `{}` leaves the dataset folder (image paths are relative to it, without `..`)",
+            p.display()
+        ));
+    }
+    let abs = dir.join(p);
+    match std::fs::canonicalize(&abs) {
+        Ok(real) if real.starts_with(dir) => Ok(abs),
+        Ok(real) => Err(format!(
+            "image path `{}` is a link out of the dataset folder (to {})",
+            p.display(),
+            real.display()
+        )),
+        Err(e) => Err(format!("image `{}` cannot be read ({e})", p.display())),
+    }
 }
 
 /// Adds (or replaces) the entry for `out` in `dataset_info.json` beside it.

@@ -17,6 +17,68 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     ego_context::write_atomic(path, bytes).map_err(|e| Error::io("write", path, e))
 }
 
+/// A file written in pieces that appears whole or not at all: a temp file
+/// beside `path` (named like [`write_atomic`]'s, so a resumed build removes a
+/// stale one), renamed over `path` by [`AtomicFile::commit`]. Dropped without
+/// a commit (an error midway), the temp file is removed and `path` is untouched.
+pub(crate) struct AtomicFile {
+    path: PathBuf,
+    inner: std::io::BufWriter<tempfile::NamedTempFile>,
+}
+
+impl AtomicFile {
+    /// Starts writing `path` (its folder must exist).
+    pub(crate) fn create(path: &Path) -> Result<AtomicFile> {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".")
+            .suffix(ego_context::TEMP_SUFFIX)
+            .tempfile_in(dir)
+            .map_err(|e| Error::io("create a temp file in", dir, e))?;
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            inner: std::io::BufWriter::with_capacity(1 << 16, tmp),
+        })
+    }
+
+    /// Appends `bytes`.
+    pub(crate) fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        std::io::Write::write_all(&mut self.inner, bytes)
+            .map_err(|e| Error::io("write", &self.path, e))
+    }
+
+    /// Flushes, syncs and renames the temp file over the path.
+    pub(crate) fn commit(self) -> Result<()> {
+        let path = self.path;
+        let tmp = self
+            .inner
+            .into_inner()
+            .map_err(|e| Error::io("write", &path, e.into_error()))?;
+        tmp.as_file()
+            .sync_data()
+            .map_err(|e| Error::io("write", &path, e))?;
+        tmp.persist(&path)
+            .map_err(|e| Error::io("rename a temp file to", &path, e.error))?;
+        Ok(())
+    }
+}
+
+/// The SHA-256 of `bytes`, lowercase hex (what a shard's `sha256` holds;
+/// `sha256sum FILE` prints the same).
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest as _;
+    use std::fmt::Write as _;
+    let digest = sha2::Sha256::digest(bytes);
+    let mut hex = String::with_capacity(64);
+    for b in digest {
+        let _ = write!(hex, "{b:02x}");
+    }
+    hex
+}
+
 /// Removes the temp files of [`write_atomic`] under `dir` (a build killed
 /// midway leaves at most one per writer thread). Returns how many.
 pub(crate) fn remove_stale_temps(dir: &Path) -> Result<usize> {
@@ -125,6 +187,36 @@ mod tests {
             .to_string();
         assert!(e.contains("more than 1048576 bytes"), "{e}");
         assert!(e.contains("bomb.json.gz"), "{e}");
+    }
+
+    #[test]
+    fn sha256_is_the_standard_digest() {
+        // `printf abc | sha256sum`
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+    }
+
+    #[test]
+    fn an_atomic_file_appears_only_on_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.jsonl");
+        std::fs::write(&p, b"old").unwrap();
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write(b"new ").unwrap();
+        drop(f);
+        assert_eq!(std::fs::read(&p).unwrap(), b"old", "dropped: untouched");
+        let mut f = AtomicFile::create(&p).unwrap();
+        f.write(b"new ").unwrap();
+        f.write(b"bytes").unwrap();
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new bytes");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "no temp left"
+        );
     }
 
     #[test]

@@ -18,6 +18,17 @@
 //!
 //! [`export`] writes a folder for a trainer, with the paper's balancing
 //! ([`Balance`]).
+//!
+//! Shard checksums: the manifest ([`DATASET_FORMAT`], `egoacting-dataset/2`)
+//! lists each shard's size in bytes and SHA-256. A resumed build keeps a
+//! listed shard only when both still match and rebuilds the others (nothing
+//! is lost: a build is deterministic, so the rebuilt shard has the bytes the
+//! manifest listed); an export refuses a shard that does not match, naming it
+//! and what differs. Manifests of the format before,
+//! [`DATASET_FORMAT_V1`], are still read: their shards have nothing to verify
+//! them by, so a resumed build treats them all as needing a rebuild (and says
+//! so through [`Progress::note`]), and an export reads them unverified and
+//! counts them in [`ExportSummary::unverified_shards`].
 
 mod dataset;
 mod egotaskqa;
@@ -36,7 +47,7 @@ pub use self::error::{Error, Result};
 pub use self::export::{Balance, ExportFormat, ExportSummary, balance_copies, export};
 pub use self::files::write_atomic;
 pub use self::manifest::{
-    DATASET_FORMAT, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
+    DATASET_FORMAT, DATASET_FORMAT_V1, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
 };
 pub use self::pose::{
     CameraPose, MotionFrame, PoseFormat, mean_down, motion_between, parse_trajectory,

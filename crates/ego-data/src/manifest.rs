@@ -8,8 +8,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// The `format` field of every manifest this crate writes.
-pub const DATASET_FORMAT: &str = "egoacting-dataset/1";
+/// The `format` field of every manifest this crate writes: `/2` lists each
+/// shard's size and SHA-256 ([`ShardInfo::bytes`], [`ShardInfo::sha256`]).
+pub const DATASET_FORMAT: &str = "egoacting-dataset/2";
+
+/// The format before shard checksums, still read: a resumed build rebuilds
+/// its shards (nothing unverified is trusted) and an export reads them
+/// unverified, counting them in [`ExportSummary::unverified_shards`](crate::ExportSummary).
+pub const DATASET_FORMAT_V1: &str = "egoacting-dataset/1";
 
 /// Image settings of a dataset (the paper's: recent 480p, history 240p).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,6 +35,13 @@ pub struct ImagesInfo {
 pub struct ShardInfo {
     /// File name inside the dataset folder (`shard-00000.jsonl`).
     pub file: String,
+    /// The file's size in bytes (absent in [`DATASET_FORMAT_V1`] manifests).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bytes: Option<u64>,
+    /// The file's SHA-256, lowercase hex as `sha256sum` prints it (absent in
+    /// [`DATASET_FORMAT_V1`] manifests).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
     /// Units it covers, in order.
     pub units: Vec<String>,
     /// Samples (lines) it holds.
@@ -44,17 +57,19 @@ pub struct ShardInfo {
 /// The dataset's `manifest.json`.
 ///
 /// ```json
-/// {"format": "egoacting-dataset/1", "tool": "ego-data 0.1.0", "source": "sim",
+/// {"format": "egoacting-dataset/2", "tool": "ego-data 0.1.0", "source": "sim",
 ///  "params": {...}, "seed": 0, "images": {"recent_height": 480, ...},
 ///  "shard_size": 16, "complete": true, "units": 20, "samples": 311,
 ///  "counts": {"move": 280, "turn": 120, "stop": 12, ...},
 ///  "samples_with": {"nla": 20, "turn": 120}, "skipped": {},
-///  "shards": [{"file": "shard-00000.jsonl", "units": [...], "samples": 250, ...}]}
+///  "shards": [{"file": "shard-00000.jsonl", "bytes": 81234, "sha256": "3f2a…",
+///              "units": [...], "samples": 250, ...}]}
 /// ```
 ///
 /// It holds no time stamp or host name: a rerun writes the same bytes.
 /// `complete` is false while a build is under way; a resumed build trusts
-/// exactly the shards listed.
+/// a listed shard only when its size and SHA-256 match (else rebuilds it),
+/// and an export refuses a shard that does not match.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
@@ -90,11 +105,42 @@ pub struct Manifest {
 }
 
 impl Manifest {
-    /// Reads `DIR/manifest.json`.
+    /// Reads `DIR/manifest.json` ([`DATASET_FORMAT`] or [`DATASET_FORMAT_V1`];
+    /// a `/2` manifest must give every shard its `bytes` and `sha256`).
     pub fn read(dir: &Path) -> Result<Manifest> {
         let path = dir.join("manifest.json");
         let text = crate::files::read_text(&path)?;
-        serde_json::from_str(&text).map_err(|cause| Error::Json { path, cause })
+        let m: Manifest = serde_json::from_str(&text).map_err(|cause| Error::Json {
+            path: path.clone(),
+            cause,
+        })?;
+        if m.format != DATASET_FORMAT && m.format != DATASET_FORMAT_V1 {
+            return Err(Error::input(
+                path,
+                format!(
+                    "format `{}` is not supported (expected {DATASET_FORMAT} or {DATASET_FORMAT_V1})",
+                    m.format
+                ),
+            ));
+        }
+        if m.format == DATASET_FORMAT
+            && let Some((i, s)) =
+                (m.shards.iter().enumerate()).find(|(_, s)| s.bytes.is_none() || s.sha256.is_none())
+        {
+            return Err(Error::input(
+                path,
+                format!(
+                    "shards[{i}] ({}): a {DATASET_FORMAT} manifest gives each shard `bytes` and `sha256`",
+                    s.file
+                ),
+            ));
+        }
+        Ok(m)
+    }
+
+    /// Whether the shards carry sizes and checksums (not [`DATASET_FORMAT_V1`]).
+    pub fn has_checksums(&self) -> bool {
+        self.format != DATASET_FORMAT_V1
     }
 
     /// The manifest as pretty JSON with a final newline.
@@ -104,10 +150,11 @@ impl Manifest {
         s
     }
 
-    /// Whether `other` was built with the same arguments (resumable into this folder).
+    /// Whether `other` was built with the same arguments (resumable into this
+    /// folder). The format is left out: both readable formats hold the same
+    /// shards, a `/1` one without their checksums.
     pub(crate) fn same_build(&self, other: &Manifest) -> bool {
-        self.format == other.format
-            && self.source == other.source
+        self.source == other.source
             && self.params == other.params
             && self.seed == other.seed
             && self.images == other.images
@@ -130,6 +177,31 @@ impl Manifest {
         self.counts = sum(|s| &s.counts);
         self.samples_with = sum(|s| &s.samples_with);
         self.skipped = sum(|s| &s.skipped);
+    }
+}
+
+impl ShardInfo {
+    /// Checks the shard's bytes against the size and SHA-256 listed here;
+    /// the error says what differs (or that nothing is listed to check).
+    pub(crate) fn verify(&self, bytes: &[u8]) -> std::result::Result<(), String> {
+        let (Some(size), Some(sha)) = (self.bytes, self.sha256.as_deref()) else {
+            return Err(format!(
+                "the manifest lists no size or SHA-256 for it ({DATASET_FORMAT_V1})"
+            ));
+        };
+        if bytes.len() as u64 != size {
+            return Err(format!(
+                "the shard is {} bytes, the manifest lists {size} bytes",
+                bytes.len()
+            ));
+        }
+        let actual = crate::files::sha256_hex(bytes);
+        if actual != sha {
+            return Err(format!(
+                "the shard's SHA-256 is {actual}, the manifest lists {sha}"
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -140,6 +140,7 @@ fn an_image_count_mismatch_names_shard_and_line() {
     let lines: Vec<&str> = text.lines().collect();
     let bad = lines[1].replace("the red chair", "the <image> chair");
     std::fs::write(&shard, format!("{}\n{bad}\n{}\n", lines[0], lines[2])).unwrap();
+    common::reseal(&ds, "shard-00000.jsonl");
     let e = export(
         &ds,
         &root.path().join("x.json"),
@@ -213,4 +214,138 @@ fn export_bytes_match_the_expected_files() {
             );
         }
     }
+}
+
+/// Replaces line `n` (from 1) of the first shard with `f(line)` and reseals it.
+fn edit_line(ds: &std::path::Path, n: usize, f: impl Fn(&str) -> String) {
+    let shard = ds.join("shard-00000.jsonl");
+    let text = std::fs::read_to_string(&shard).unwrap();
+    let lines: Vec<String> = (text.lines().enumerate())
+        .map(|(i, l)| if i + 1 == n { f(l) } else { l.to_string() })
+        .collect();
+    std::fs::write(&shard, lines.join("\n") + "\n").unwrap();
+    common::reseal(ds, "shard-00000.jsonl");
+}
+
+#[test]
+fn regression_a_corrupt_shard_is_refused_by_export_naming_it() {
+    // A shard cut short or changed after its build exported as if whole.
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let shard = ds.join("shard-00000.jsonl");
+    let good = std::fs::read(&shard).unwrap();
+    let out = root.path().join("x.jsonl");
+    let mut cut = good.clone();
+    cut.truncate(good.len() - 100);
+    let mut flipped = good.clone();
+    let at = flipped.iter().position(|&b| b == b'T').unwrap();
+    flipped[at] = b'X';
+    for (bytes, says) in [
+        (
+            cut,
+            format!(
+                "is {} bytes, the manifest lists {}",
+                good.len() - 100,
+                good.len()
+            ),
+        ),
+        (flipped, "the shard's SHA-256 is ".to_string()),
+    ] {
+        std::fs::write(&shard, bytes).unwrap();
+        let e = export(&ds, &out, ExportFormat::MsSwift, &Balance::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&says), "{e}");
+        assert!(e.contains("rerun the builder"), "{e}");
+        assert!(e.ends_with("shard-00000.jsonl"), "{e}");
+        assert!(!out.exists(), "nothing written");
+    }
+    let names: Vec<_> = std::fs::read_dir(root.path()).unwrap().collect();
+    assert_eq!(names.len(), 1, "no temp file left beside the output");
+}
+
+#[test]
+fn regression_image_paths_outside_the_dataset_are_refused() {
+    // `../../../../etc/passwd` and `/etc/hostname` in a shard were exported as image paths.
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let outside = root.path().join("secret.jpg");
+    std::fs::write(&outside, b"not yours").unwrap();
+    std::os::unix::fs::symlink(&outside, ds.join("images/link.jpg")).unwrap();
+    let original = "images/turn_then_forward/0015-480.jpg";
+    for (bad, says) in [
+        ("../../../../etc/passwd", "leaves the dataset folder"),
+        ("/etc/hostname", "leaves the dataset folder"),
+        ("images/../../secret.jpg", "leaves the dataset folder"),
+        ("images/link.jpg", "is a link out of the dataset folder"),
+        ("images/missing.jpg", "cannot be read"),
+    ] {
+        edit_line(&ds, 2, |l| l.replace(original, bad));
+        let out = root.path().join("out.json");
+        let e = export(&ds, &out, ExportFormat::QwenVl, &Balance::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("recent[1]: image"), "{e}");
+        assert!(e.contains(&format!("`{bad}`")) && e.contains(says), "{e}");
+        assert!(e.ends_with("shard-00000.jsonl:2"), "{e}");
+        assert!(!out.exists(), "nothing written");
+        edit_line(&ds, 2, |l| l.replace(bad, original));
+    }
+    // back to the original paths, it exports
+    export(
+        &ds,
+        &root.path().join("out.json"),
+        ExportFormat::QwenVl,
+        &Balance::default(),
+    )
+    .unwrap();
+}
+
+#[test]
+fn a_v1_manifest_exports_unverified_and_says_so() {
+    let root = tempfile::tempdir().unwrap();
+    let ds = dataset(root.path());
+    let path = ds.join("manifest.json");
+    let mut m: Value = read(&path);
+    m["format"] = "egoacting-dataset/1".into();
+    for s in m["shards"].as_array_mut().unwrap() {
+        let s = s.as_object_mut().unwrap();
+        s.remove("bytes");
+        s.remove("sha256");
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let s = export(
+        &ds,
+        &root.path().join("x.jsonl"),
+        ExportFormat::MsSwift,
+        &Balance::default(),
+    )
+    .unwrap();
+    assert_eq!((s.samples, s.records, s.unverified_shards), (3, 3, 1));
+    // a /2 manifest must carry them
+    m["format"] = "egoacting-dataset/2".into();
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let e = export(
+        &ds,
+        &root.path().join("x.jsonl"),
+        ExportFormat::MsSwift,
+        &Balance::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("shards[0] (shard-00000.jsonl)") && e.contains("`sha256`"),
+        "{e}"
+    );
+    m["format"] = "egoacting-dataset/9".into();
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let e = export(
+        &ds,
+        &root.path().join("x.jsonl"),
+        ExportFormat::MsSwift,
+        &Balance::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`egoacting-dataset/9` is not supported"), "{e}");
 }

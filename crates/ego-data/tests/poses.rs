@@ -174,3 +174,90 @@ fn regression_extreme_timestamps_and_rates_end_or_are_refused() {
         assert!(e.contains(named) && e.contains("must be in ["), "{e}");
     }
 }
+
+/// A [`ego_data::Progress`] that keeps the notes.
+#[derive(Default)]
+struct Notes(std::sync::Mutex<Vec<String>>);
+
+impl ego_data::Progress for Notes {
+    fn note(&self, message: &str) {
+        self.0.lock().unwrap().push(message.to_string());
+    }
+}
+
+#[test]
+fn regression_a_corrupt_listed_shard_is_rebuilt_on_resume() {
+    // A rerun trusted any listed shard whose file was there: one cut short or
+    // changed passed as complete.
+    let out = tempfile::tempdir().unwrap();
+    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    let good = tree(out.path());
+    let shard = out.path().join("shard-00000.jsonl");
+    let bytes = std::fs::read(&shard).unwrap();
+    let mut flipped = bytes.clone();
+    let at = flipped.iter().position(|&b| b == b'T').unwrap();
+    flipped[at] = b'X';
+    for (corrupt, says) in [
+        (
+            bytes[..bytes.len() / 2].to_vec(),
+            "bytes, the manifest lists",
+        ),
+        (flipped, "SHA-256 is"),
+        (Vec::new(), "bytes, the manifest lists"),
+    ] {
+        std::fs::write(&shard, corrupt).unwrap();
+        let notes = Notes::default();
+        build_poses(out.path(), &config(), &notes).unwrap();
+        assert_eq!(tree(out.path()), good, "rebuilt to the same bytes");
+        let notes = notes.0.into_inner().unwrap();
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        assert!(
+            notes[0].starts_with("rebuilding ")
+                && notes[0].contains("shard-00000.jsonl")
+                && notes[0].contains(says),
+            "{notes:?}"
+        );
+    }
+    // a removed shard is rebuilt too, and an intact one is kept without a note
+    std::fs::remove_file(&shard).unwrap();
+    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    assert_eq!(tree(out.path()), good);
+    let notes = Notes::default();
+    build_poses(out.path(), &config(), &notes).unwrap();
+    assert!(notes.0.into_inner().unwrap().is_empty());
+}
+
+#[test]
+fn a_v1_manifest_resumes_by_rebuilding_its_shards() {
+    // `egoacting-dataset/1` listed no checksums: its shards are rebuilt, not trusted.
+    let out = tempfile::tempdir().unwrap();
+    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    let good = tree(out.path());
+    let manifest = std::str::from_utf8(&good["manifest.json"]).unwrap();
+    assert!(manifest.contains("\"format\": \"egoacting-dataset/2\""));
+    let mut m: serde_json::Value = serde_json::from_str(manifest).unwrap();
+    m["format"] = "egoacting-dataset/1".into();
+    for s in m["shards"].as_array_mut().unwrap() {
+        let s = s.as_object_mut().unwrap();
+        assert_eq!(s["bytes"], good["shard-00000.jsonl"].len());
+        assert_eq!(s["sha256"].as_str().unwrap().len(), 64);
+        s.remove("bytes");
+        s.remove("sha256");
+    }
+    let path = out.path().join("manifest.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    std::fs::write(out.path().join("shard-00000.jsonl"), b"{}\n").unwrap();
+    let notes = Notes::default();
+    build_poses(out.path(), &config(), &notes).unwrap();
+    assert_eq!(
+        tree(out.path()),
+        good,
+        "rebuilt, and the manifest is /2 now"
+    );
+    let notes = notes.0.into_inner().unwrap();
+    assert!(
+        notes.len() == 1
+            && notes[0].contains("egoacting-dataset/1 manifest lists no shard checksums"),
+        "{notes:?}"
+    );
+}

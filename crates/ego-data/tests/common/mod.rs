@@ -45,3 +45,26 @@ pub fn shard_json(dir: &Path) -> Vec<serde_json::Value> {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect()
 }
+
+/// Rewrites the size and SHA-256 the manifest lists for `shard` after a test
+/// edited it on purpose (to reach the checks behind the checksum's).
+pub fn reseal(dir: &Path, shard: &str) {
+    use sha2::Digest as _;
+    let bytes = std::fs::read(dir.join(shard)).unwrap();
+    let sha = sha2::Sha256::digest(&bytes)
+        .iter()
+        .fold(String::new(), |mut s, b| {
+            std::fmt::Write::write_fmt(&mut s, format_args!("{b:02x}")).unwrap();
+            s
+        });
+    let path = dir.join("manifest.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    for s in m["shards"].as_array_mut().unwrap() {
+        if s["file"] == shard {
+            s["bytes"] = bytes.len().into();
+            s["sha256"] = sha.clone().into();
+        }
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}

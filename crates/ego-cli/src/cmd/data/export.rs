@@ -39,6 +39,14 @@ impl Args {
             s.samples,
             self.out.display()
         );
+        if s.unverified_shards > 0 {
+            eprintln!(
+                "note: {} shards of {} were read without a checksum (an {} manifest); rerun its builder with the same arguments to add them",
+                s.unverified_shards,
+                self.input.display(),
+                ego_data::DATASET_FORMAT_V1
+            );
+        }
         Ok(())
     }
 }

@@ -81,6 +81,10 @@ impl Progress for Bar {
         self.inner.inc(samples as u64);
         self.inner.set_message(format!("{done}/{total} units"));
     }
+
+    fn note(&self, message: &str) {
+        self.inner.suspend(|| eprintln!("note: {message}"));
+    }
 }
 
 /// Prints what a build wrote.
