@@ -199,8 +199,9 @@ fn streaming_answers_are_server_sent_chunks_that_add_up_to_the_answer() {
 
     let (head, body) = request(true);
     assert!(head.starts_with("HTTP/1.1 200"), "{head}");
-    assert!(head.contains("Content-Type: text/event-stream"), "{head}");
-    assert!(head.contains("Transfer-Encoding: chunked"), "{head}");
+    let lower = head.to_ascii_lowercase();
+    assert!(lower.contains("content-type: text/event-stream"), "{head}");
+    assert!(lower.contains("transfer-encoding: chunked"), "{head}");
     let events: Vec<String> = dechunk(&body)
         .split("\n\n")
         .filter(|e| !e.is_empty())

@@ -9,7 +9,7 @@
 //! 3. `ego-qwen3vl` — native inference (a Policy)
 //! 4. `ego-runtime` — executor, safety, agent loop
 //! 5. `ego-sim`, `ego-g1` — the bodies: the simulator and the robot
-//! 6. `ego-eval`, `ego-data` — benchmark and dataset builders
+//! 6. `ego-eval`, `ego-data`, `ego-serve` — benchmark, dataset builders, HTTP server
 //! 7. `ego-cli` — the binary
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
 
@@ -23,7 +23,7 @@ const TIERS: &[&[&str]] = &[
     &["ego-qwen3vl"],
     &["ego-runtime"],
     &["ego-sim", "ego-g1"],
-    &["ego-eval", "ego-data"],
+    &["ego-eval", "ego-data", "ego-serve"],
     &["ego-cli"],
 ];
 

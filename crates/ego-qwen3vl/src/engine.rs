@@ -17,11 +17,12 @@ use crate::config::{Config, GenerationConfig, read_json};
 use crate::error::{Error, Result};
 use crate::messages::{Message, template_view};
 use crate::processor::{ChatTemplate, ImageProcessor};
+use crate::prompt::Prompt;
 use crate::sampling::{sample, top_n};
 use crate::streaming::IncrementalText;
 use crate::text::{Deepstack, TextModel};
 use crate::vision::{VisionFeatures, VisionModel};
-use crate::vision_cache::{ImageInput, VisionCache};
+use crate::vision_cache::VisionCache;
 
 /// How to load a checkpoint.
 #[derive(Debug, Clone)]
@@ -128,34 +129,24 @@ pub struct Generation {
     pub timings: GenerationTimings,
 }
 
-/// A tokenized prompt.
-#[derive(Debug, Clone)]
-pub struct Prompt {
-    /// The rendered template (one `<|image_pad|>` per image).
-    pub text: String,
-    /// Token ids after image-token expansion.
-    pub input_ids: Vec<u32>,
-    /// `[t, h, w]` per image.
-    pub grids: Vec<[usize; 3]>,
-    images: Vec<ImageInput>,
-}
-
 /// A loaded Qwen3-VL checkpoint, ready to answer chat requests.
 pub struct Engine {
-    cfg: Config,
+    pub(crate) cfg: Config,
     vision: VisionModel,
     text: TextModel,
-    tokenizer: Tokenizer,
-    template: ChatTemplate,
-    processor: ImageProcessor,
+    pub(crate) tokenizer: Tokenizer,
+    pub(crate) template: ChatTemplate,
+    pub(crate) processor: ImageProcessor,
     stop_ids: Vec<u32>,
-    image_pad: String,
+    pub(crate) image_pad: String,
     cache: VisionCache,
     name: String,
     device: Device,
     dtype: DType,
     merged: usize,
     defaults: GenerationConfig,
+    /// The most input bytes one token stands for ([`PromptLimits`]' early refusal).
+    pub(crate) max_token_bytes: usize,
 }
 
 impl std::fmt::Debug for Engine {
@@ -235,6 +226,7 @@ impl Engine {
             dir.file_name()
                 .map_or_else(|| "qwen3-vl".into(), |n| n.to_string_lossy().into_owned())
         });
+        let max_token_bytes = crate::prompt::max_token_bytes(&tokenizer);
         tracing::debug!(%name, ?dtype, merged, "loaded Qwen3-VL");
         Ok(Self {
             cfg,
@@ -251,6 +243,7 @@ impl Engine {
             dtype,
             merged,
             defaults,
+            max_token_bytes,
         })
     }
 
@@ -300,45 +293,6 @@ impl Engine {
     pub fn render(&self, messages: &[Message]) -> Result<String> {
         let (view, _) = template_view(messages);
         self.template.render(&view, true)
-    }
-
-    /// Renders, expands each image's `<|image_pad|>` to its token count and tokenizes.
-    pub fn prepare(&self, messages: &[Message]) -> Result<Prompt> {
-        let (view, images) = template_view(messages);
-        let text = self.template.render(&view, true)?;
-        let pieces: Vec<&str> = text.split(self.image_pad.as_str()).collect();
-        if pieces.len() != images.len() + 1 {
-            return Err(Error::Request(format!(
-                "the template wrote {} image tokens for {} images",
-                pieces.len() - 1,
-                images.len()
-            )));
-        }
-        let mut grids = Vec::with_capacity(images.len());
-        let mut expanded = String::with_capacity(text.len());
-        expanded.push_str(pieces[0]);
-        for (i, (img, rest)) in images.iter().zip(&pieces[1..]).enumerate() {
-            let (width, height) = img.dimensions();
-            let (h, w) = self
-                .processor
-                .smart_resize(height, width)
-                .map_err(|message| Error::Image { index: i, message })?;
-            let p = self.cfg.vision_config.patch_size as u32;
-            let grid = [1, (h / p) as usize, (w / p) as usize];
-            expanded.push_str(&self.image_pad.repeat(self.processor.tokens_for_grid(grid)));
-            expanded.push_str(rest);
-            grids.push(grid);
-        }
-        let enc = self
-            .tokenizer
-            .encode(expanded.as_str(), false)
-            .map_err(|e| Error::Tokenizer(e.to_string()))?;
-        Ok(Prompt {
-            text,
-            input_ids: enc.get_ids().to_vec(),
-            grids,
-            images,
-        })
     }
 
     /// 3-D position ids as transformers' `get_rope_index`, and the offset of text
@@ -573,6 +527,7 @@ impl Engine {
                 options.top_p
             )));
         }
+        self.check_positions(prompt, options.max_new_tokens)?;
         let mut timings = GenerationTimings::default();
         let capacity = prompt.input_ids.len() + options.max_new_tokens + 1;
         let (mut logits, delta) = self.prefill(prompt, capacity, &mut timings)?;

@@ -67,12 +67,48 @@ pub enum Error {
     /// The request is malformed (message layout, options, sizes).
     #[error("bad request: {0}")]
     Request(String),
+    /// The request is past one of the [`crate::PromptLimits`] (or the model's positions).
+    #[error("{what}: {value} is over the limit of {max} ({limit})")]
+    Limit {
+        /// Which limit.
+        limit: Limit,
+        /// What was counted, in words.
+        what: String,
+        /// The request's count.
+        value: u64,
+        /// The limit.
+        max: u64,
+    },
     /// An EgoActing sample could not be rendered (template, unreadable image).
     #[error(transparent)]
     Context(#[from] ego_context::Error),
     /// A tensor operation failed.
     #[error("tensor: {0}")]
     Candle(#[from] candle_core::Error),
+}
+
+/// The limits of one request ([`crate::PromptLimits`], and the model's positions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limit {
+    /// `max_images`.
+    Images,
+    /// `max_image_pixels`.
+    ImagePixels,
+    /// `max_prompt_tokens`.
+    PromptTokens,
+    /// The model's `max_position_embeddings` (prompt and answer together).
+    Positions,
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Limit::Images => "max_images",
+            Limit::ImagePixels => "max_image_pixels",
+            Limit::PromptTokens => "max_prompt_tokens",
+            Limit::Positions => "max_position_embeddings",
+        })
+    }
 }
 
 /// The crate's result type.

@@ -32,6 +32,7 @@
 
 #![allow(clippy::doc_markdown)] // model vocabulary (LoRA, DoRA, RoPE, RMSNorm, head_dim) reads as words here
 
+mod attention;
 mod checkpoint;
 mod config;
 mod engine;
@@ -40,6 +41,7 @@ mod linear;
 mod messages;
 mod policy;
 mod processor;
+mod prompt;
 mod sampling;
 mod streaming;
 mod text;
@@ -51,12 +53,13 @@ pub use self::config::{
     RopeParameters, TextConfig, TokenIds, VisionConfig,
 };
 pub use self::engine::{
-    Engine, FinishReason, GenerateOptions, Generation, GenerationTimings, LoadOptions, Prompt,
+    Engine, FinishReason, GenerateOptions, Generation, GenerationTimings, LoadOptions,
 };
-pub use self::error::{Error, Result};
+pub use self::error::{Error, Limit, Result};
 pub use self::messages::{Content, Message, MessageContent, load_image, messages_from_chat};
 pub use self::policy::{NativePolicy, sample_messages};
 pub use self::processor::{ChatTemplate, ImageProcessor, ProcessedImage, resize_bicubic};
+pub use self::prompt::{Prompt, PromptLimits};
 pub use self::vision::VisionFeatures;
 
 pub use candle_core::{DType, Device};

@@ -6,6 +6,7 @@ use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::kv_cache::KvCache;
 use candle_nn::{Activation, Embedding, RmsNorm};
 
+use crate::attention::{Mask, attend};
 use crate::checkpoint::Weights;
 use crate::config::{Config, TextConfig};
 use crate::error::Result;
@@ -86,13 +87,7 @@ impl Layer {
         })
     }
 
-    fn forward(
-        &self,
-        x: &Tensor,
-        rope: &Rope,
-        mask: Option<&Tensor>,
-        cache: &mut KvCache,
-    ) -> Result<Tensor> {
+    fn forward(&self, x: &Tensor, rope: &Rope, cache: &mut KvCache) -> Result<Tensor> {
         let a = &self.attn;
         let (b, l, _) = x.dims3()?;
         let hx = self.input_norm.forward(x)?;
@@ -104,6 +99,7 @@ impl Layer {
         let v = v.transpose(1, 2)?.contiguous()?;
         let q = candle_nn::rotary_emb::rope(&q, &rope.cos, &rope.sin)?;
         let k = candle_nn::rotary_emb::rope(&k, &rope.cos, &rope.sin)?;
+        let offset = cache.current_seq_len();
         let (k, v) = cache.append(&k, &v)?;
         let rep = a.heads / a.kv_heads;
         let scale = 1.0 / (a.head_dim as f64).sqrt();
@@ -130,12 +126,7 @@ impl Layer {
                 };
                 (expand(k)?, expand(v)?)
             };
-            let att = (q.matmul(&k.t()?.contiguous()?)? * scale)?;
-            let att = match mask {
-                Some(m) => att.broadcast_add(m)?,
-                None => att,
-            };
-            softmax(att)?.matmul(&v.contiguous()?)?
+            attend(&q, &k, &v, scale, Mask::Causal { offset })?
         };
         let o = o.transpose(1, 2)?.reshape((b, l, a.heads * a.head_dim))?;
         let x = (x + a.o.forward(&o)?)?;
@@ -244,11 +235,6 @@ impl TextModel {
         }
     }
 
-    /// Tokens now in the cache.
-    pub(crate) fn cached(&self) -> usize {
-        self.caches.first().map_or(0, KvCache::current_seq_len)
-    }
-
     fn rope(&self, positions: &[[u32; 3]]) -> Result<Rope> {
         let n = positions.len();
         let half = self.freqs.len();
@@ -276,22 +262,10 @@ impl TextModel {
         deepstack: Option<&Deepstack>,
     ) -> Result<Tensor> {
         let l = embeds.dim(0)?;
-        let offset = self.cached();
         let rope = self.rope(positions)?;
-        let mask = if l > 1 {
-            let mut m = vec![0f32; l * (l + offset)];
-            for i in 0..l {
-                for j in (offset + i + 1)..(l + offset) {
-                    m[i * (l + offset) + j] = f32::NEG_INFINITY;
-                }
-            }
-            Some(Tensor::from_vec(m, (l, l + offset), &self.device)?.to_dtype(self.dtype)?)
-        } else {
-            None
-        };
         let mut x = embeds.unsqueeze(0)?;
         for (i, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(&x, &rope, mask.as_ref(), &mut self.caches[i])?;
+            x = layer.forward(&x, &rope, &mut self.caches[i])?;
             if let Some(ds) = deepstack
                 && let Some(f) = ds.features.get(i)
             {

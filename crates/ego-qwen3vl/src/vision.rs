@@ -5,6 +5,7 @@
 use candle_core::{DType, Device, Module, Tensor};
 use candle_nn::{Activation, LayerNorm};
 
+use crate::attention::{Mask, attend};
 use crate::checkpoint::Weights;
 use crate::config::VisionConfig;
 use crate::error::Result;
@@ -71,10 +72,7 @@ impl Block {
         let q = candle_nn::rotary_emb::rope(&q.to_dtype(DType::F32)?, cos, sin)?.to_dtype(dtype)?;
         let k = candle_nn::rotary_emb::rope(&k.to_dtype(DType::F32)?, cos, sin)?.to_dtype(dtype)?;
         let scale = 1.0 / (hd as f64).sqrt();
-        let att = (q.matmul(&k.t()?)? * scale)?;
-        let att = candle_nn::ops::softmax_last_dim(&att.to_dtype(DType::F32)?)?.to_dtype(dtype)?;
-        let o = att
-            .matmul(&v)?
+        let o = attend(&q, &k, &v, scale, Mask::Full)?
             .squeeze(0)?
             .transpose(0, 1)?
             .reshape((n, h))?;

@@ -14,5 +14,4 @@ pub mod run;
 pub mod run_robot;
 pub mod sample_indices;
 pub mod serve;
-pub mod serve_stream;
 pub mod sim;

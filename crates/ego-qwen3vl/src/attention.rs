@@ -1,0 +1,165 @@
+//! Scaled dot-product attention in bounded memory, for the vision tower and the text
+//! model's prefill.
+//!
+//! The score matrix of `l` queries over `s` keys is `heads · l · s` values: 34 GB for the
+//! 65,536 patches of one 4096×4096 image on two heads. Here the queries are taken in
+//! row chunks, so one chunk's scores hold at most [`SCORE_BUDGET`] values whatever the
+//! sequence length. Every row's softmax is its own, so chunking changes no result; the
+//! causal mask is built per chunk instead of once as an `l · s` matrix.
+
+use candle_core::{DType, Result, Tensor};
+
+/// Most score values one chunk of queries holds (`batch · heads · rows · keys`): 16 Mi
+/// values, 64 megabytes in f32, plus as much again for the softmax's copy.
+pub(crate) const SCORE_BUDGET: usize = 1 << 24;
+
+/// Which keys a query may see.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Mask {
+    /// All of them (the vision tower, one image at a time).
+    Full,
+    /// Keys up to its own position; `offset` keys (a cache) come before the first query.
+    Causal {
+        /// Keys before the first query.
+        offset: usize,
+    },
+}
+
+/// Query rows per chunk so that `batch_heads · rows · keys` stays within `budget`
+/// (at least one row).
+fn rows_per_chunk(batch_heads: usize, keys: usize, queries: usize, budget: usize) -> usize {
+    (budget / (batch_heads * keys).max(1)).clamp(1, queries.max(1))
+}
+
+/// The additive mask of query rows `first..first + rows` over `keys` keys.
+fn causal_rows(first: usize, rows: usize, keys: usize, offset: usize) -> Vec<f32> {
+    let mut m = vec![0f32; rows * keys];
+    for i in 0..rows {
+        let visible = offset + first + i + 1;
+        for v in &mut m[i * keys + visible.min(keys)..(i + 1) * keys] {
+            *v = f32::NEG_INFINITY;
+        }
+    }
+    m
+}
+
+/// `softmax(q·kᵀ·scale + mask)·v` for `q` `(b, h, l, d)` and `k`, `v` `(b, h, s, d)`;
+/// the softmax is taken in f32. Returns `(b, h, l, d)`.
+pub(crate) fn attend(q: &Tensor, k: &Tensor, v: &Tensor, scale: f64, mask: Mask) -> Result<Tensor> {
+    attend_within(q, k, v, scale, mask, SCORE_BUDGET)
+}
+
+fn attend_within(
+    q: &Tensor,
+    k: &Tensor,
+    v: &Tensor,
+    scale: f64,
+    mask: Mask,
+    budget: usize,
+) -> Result<Tensor> {
+    let (b, h, l, _) = q.dims4()?;
+    let s = k.dim(2)?;
+    let dtype = q.dtype();
+    let rows = rows_per_chunk(b * h, s, l, budget);
+    let kt = k.t()?.contiguous()?;
+    let v = v.contiguous()?;
+    let mut outputs = Vec::with_capacity(l.div_ceil(rows));
+    let mut first = 0;
+    while first < l {
+        let n = rows.min(l - first);
+        let qc = if n == l {
+            q.clone()
+        } else {
+            q.narrow(2, first, n)?.contiguous()?
+        };
+        let mut scores = (qc.matmul(&kt)? * scale)?.to_dtype(DType::F32)?;
+        if let Mask::Causal { offset } = mask {
+            let m = Tensor::from_vec(causal_rows(first, n, s, offset), (n, s), q.device())?;
+            scores = scores.broadcast_add(&m)?;
+        }
+        let weights = candle_nn::ops::softmax_last_dim(&scores)?.to_dtype(dtype)?;
+        outputs.push(weights.matmul(&v)?);
+        first += n;
+    }
+    if outputs.len() == 1 {
+        Ok(outputs.remove(0))
+    } else {
+        Tensor::cat(&outputs, 2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Tensor};
+
+    use super::*;
+
+    fn random(shape: (usize, usize, usize, usize), seed: u64) -> Tensor {
+        let mut rng = ego_rng::Rng::new(seed);
+        let n = shape.0 * shape.1 * shape.2 * shape.3;
+        let v: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
+    }
+
+    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    /// The unchunked reference: one score matrix with the whole mask.
+    fn reference(q: &Tensor, k: &Tensor, v: &Tensor, scale: f64, offset: Option<usize>) -> Tensor {
+        let (_, _, l, _) = q.dims4().unwrap();
+        let s = k.dim(2).unwrap();
+        let mut scores = (q.matmul(&k.t().unwrap()).unwrap() * scale).unwrap();
+        if let Some(offset) = offset {
+            let m = Tensor::from_vec(causal_rows(0, l, s, offset), (l, s), &Device::Cpu).unwrap();
+            scores = scores.broadcast_add(&m).unwrap();
+        }
+        candle_nn::ops::softmax_last_dim(&scores)
+            .unwrap()
+            .matmul(v)
+            .unwrap()
+    }
+
+    #[test]
+    fn chunked_attention_equals_one_score_matrix() {
+        let q = random((1, 3, 37, 8), 1);
+        let k = random((1, 3, 41, 8), 2);
+        let v = random((1, 3, 41, 8), 3);
+        // A budget of 2 rows × 3 heads × 41 keys forces 19 chunks.
+        let budget = 2 * 3 * 41;
+        let full = attend_within(&q, &k, &v, 0.3, Mask::Full, budget).unwrap();
+        assert!(max_diff(&full, &reference(&q, &k, &v, 0.3, None)) < 1e-6);
+        let causal = attend_within(&q, &k, &v, 0.3, Mask::Causal { offset: 4 }, budget).unwrap();
+        assert!(max_diff(&causal, &reference(&q, &k, &v, 0.3, Some(4))) < 1e-6);
+        assert!(
+            max_diff(&full, &causal) > 1e-3,
+            "the mask changes the answer"
+        );
+    }
+
+    #[test]
+    fn chunks_stay_within_the_budget() {
+        // 65,536 patches on 2 heads: 128 rows per chunk, 2 · 128 · 65,536 = 16 Mi values.
+        let rows = rows_per_chunk(2, 65_536, 65_536, SCORE_BUDGET);
+        assert_eq!(rows, 128);
+        assert!(2 * rows * 65_536 <= SCORE_BUDGET);
+        assert_eq!(rows_per_chunk(64, SCORE_BUDGET, 10, SCORE_BUDGET), 1);
+        assert_eq!(rows_per_chunk(1, 10, 5, SCORE_BUDGET), 5);
+    }
+
+    #[test]
+    fn the_causal_mask_hides_later_keys() {
+        let m = causal_rows(1, 2, 5, 2);
+        let ninf = f32::NEG_INFINITY;
+        assert_eq!(m, vec![0.0, 0.0, 0.0, 0.0, ninf, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    }
+}
