@@ -50,8 +50,8 @@ pub use self::manifest::{
     DATASET_FORMAT, DATASET_FORMAT_V1, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
 };
 pub use self::pose::{
-    CameraPose, MotionFrame, PoseFormat, mean_down, motion_between, parse_trajectory,
-    read_trajectory,
+    CameraPose, MotionFrame, PoseFormat, TUM_NANOSECOND_STEP, TUM_NANOSECONDS_FROM, mean_down,
+    motion_between, parse_trajectory, read_trajectory,
 };
 pub use self::poses::{Annotations, PosesConfig, build_poses, decisions};
 pub use self::sim::{SimConfig, build_sim, sim_units};

@@ -197,7 +197,9 @@ pub fn add_delta(a: &mut MotionDelta, b: &MotionDelta) {
 /// The format of a pose file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PoseFormat {
-    /// `timestamp tx ty tz qx qy qz qw` per line, `#` comments.
+    /// `timestamp tx ty tz qx qy qz qw` per line, `#` comments. Time stamps
+    /// are seconds; a file of nanoseconds is recognised and converted (see
+    /// [`parse_trajectory`]).
     Tum,
     /// 12 numbers per line, the row-major 3×4 `[R | t]`; time is `line / fps`.
     Kitti {
@@ -212,9 +214,77 @@ pub fn read_trajectory(path: &Path, format: PoseFormat) -> Result<Vec<CameraPose
     parse_trajectory(&text, path, format)
 }
 
+/// Integer TUM time stamps from this value up are nanoseconds: as seconds
+/// they would be past the year 30000; as nanoseconds, 1e12 is 16.7 minutes.
+pub const TUM_NANOSECONDS_FROM: i64 = 1_000_000_000_000;
+
+/// Integer TUM time stamps whose median step is at least this are
+/// nanoseconds (a step of 11.6 days between poses, read as seconds; one
+/// millisecond, read as nanoseconds).
+pub const TUM_NANOSECOND_STEP: i64 = 1_000_000;
+
+/// The earliest nanosecond time stamp since the Unix epoch (1e17 ns: 1973);
+/// integer stamps from [`TUM_NANOSECONDS_FROM`] up to this are refused as
+/// ambiguous (milliseconds or microseconds since the epoch).
+const NANOSECONDS_SINCE_EPOCH_FROM: i64 = 100_000_000_000_000_000;
+
+/// What unit a TUM file's time stamps are in.
+enum TumUnit {
+    Seconds,
+    Nanoseconds,
+}
+
+/// The unit of a TUM file's time stamps, from their text (`stamps`: the
+/// integer value of each one written as a plain integer, `None` otherwise).
+fn tum_unit(stamps: &[Option<i64>], path: &Path, first_line: usize) -> Result<TumUnit> {
+    let Some(ints) = stamps.iter().copied().collect::<Option<Vec<i64>>>() else {
+        return Ok(TumUnit::Seconds);
+    };
+    let Some(&first) = ints.first() else {
+        return Ok(TumUnit::Seconds);
+    };
+    let mut steps: Vec<i128> = ints
+        .windows(2)
+        .map(|w| i128::from(w[1]) - i128::from(w[0]))
+        .collect();
+    steps.sort_unstable();
+    let median_step = steps.get(steps.len() / 2).copied();
+    let magnitude = first.unsigned_abs();
+    let large = magnitude >= TUM_NANOSECONDS_FROM.unsigned_abs();
+    if large && magnitude < NANOSECONDS_SINCE_EPOCH_FROM.unsigned_abs() {
+        return Err(Error::line(
+            path,
+            first_line,
+            format!(
+                "time stamp {first} is neither seconds (past the year 30000) nor nanoseconds since 1970 \
+                 (before 1973): milliseconds or microseconds? TUM time stamps are seconds; convert the file"
+            ),
+        ));
+    }
+    if large || median_step.is_some_and(|m| m >= i128::from(TUM_NANOSECOND_STEP)) {
+        Ok(TumUnit::Nanoseconds)
+    } else {
+        Ok(TumUnit::Seconds)
+    }
+}
+
+/// Seconds of an integer nanosecond count, split so the fraction keeps its digits.
+fn seconds_of_nanos(ns: i64) -> f64 {
+    let (s, frac) = (ns.div_euclid(1_000_000_000), ns.rem_euclid(1_000_000_000));
+    s as f64 + frac as f64 * 1e-9
+}
+
 /// Parses trajectory text (`path` only names it in errors).
+///
+/// TUM time stamps are seconds (`1311868164.363181`). A file whose stamps are
+/// all written as plain integers is read as nanoseconds (the ROS and `EuRoC`
+/// habit: `1311868164363181000`) when the first is at least
+/// [`TUM_NANOSECONDS_FROM`] (1e12) or their median step is at least
+/// [`TUM_NANOSECOND_STEP`] (1e6); integer stamps from 1e12 to 1e17 are
+/// refused as ambiguous (milliseconds or microseconds since 1970).
 pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<Vec<CameraPose>> {
-    let mut out: Vec<CameraPose> = Vec::new();
+    let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
+    let mut stamps: Vec<Option<i64>> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -229,28 +299,45 @@ pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<V
                     .ok_or_else(|| err(format!("field {} `{w}` is not a finite number", k + 1)))
             })
             .collect::<Result<Vec<f64>>>()?;
+        match format {
+            PoseFormat::Tum if nums.len() != 8 => {
+                return Err(err(format!(
+                    "a TUM pose line has 8 numbers (timestamp tx ty tz qx qy qz qw), found {}",
+                    nums.len()
+                )));
+            }
+            PoseFormat::Kitti { .. } if nums.len() != 12 => {
+                return Err(err(format!(
+                    "a KITTI pose line has 12 numbers (row-major 3x4 [R|t]), found {}",
+                    nums.len()
+                )));
+            }
+            _ => {}
+        }
+        let stamp = line.split_whitespace().next().unwrap_or_default();
+        stamps.push(stamp.parse::<i64>().ok());
+        rows.push((i + 1, nums));
+    }
+    let first_line = rows.first().map_or(0, |(l, _)| *l);
+    let nanos = matches!(format, PoseFormat::Tum)
+        && matches!(tum_unit(&stamps, path, first_line)?, TumUnit::Nanoseconds);
+    let mut out: Vec<CameraPose> = Vec::with_capacity(rows.len());
+    for ((line, nums), stamp) in rows.iter().zip(&stamps) {
+        let err = |m: String| Error::line(path, *line, m);
         let pose = match format {
             PoseFormat::Tum => {
-                if nums.len() != 8 {
-                    return Err(err(format!(
-                        "a TUM pose line has 8 numbers (timestamp tx ty tz qx qy qz qw), found {}",
-                        nums.len()
-                    )));
-                }
+                let t = match stamp {
+                    Some(ns) if nanos => seconds_of_nanos(*ns),
+                    _ => nums[0],
+                };
                 CameraPose::from_quaternion(
-                    nums[0],
+                    t,
                     [nums[1], nums[2], nums[3]],
                     [nums[4], nums[5], nums[6], nums[7]],
                 )
                 .ok_or_else(|| err("the quaternion has zero length".into()))?
             }
             PoseFormat::Kitti { fps } => {
-                if nums.len() != 12 {
-                    return Err(err(format!(
-                        "a KITTI pose line has 12 numbers (row-major 3x4 [R|t]), found {}",
-                        nums.len()
-                    )));
-                }
                 let r = [
                     [nums[0], nums[1], nums[2]],
                     [nums[4], nums[5], nums[6]],
@@ -266,8 +353,13 @@ pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<V
         if let Some(prev) = out.last()
             && pose.t <= prev.t
         {
+            let unit = if nanos {
+                " (read as nanoseconds, in seconds)"
+            } else {
+                ""
+            };
             return Err(err(format!(
-                "timestamp {} is not after the previous one ({})",
+                "timestamp {} is not after the previous one ({}){unit}",
                 pose.t, prev.t
             )));
         }

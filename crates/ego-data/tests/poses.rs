@@ -261,3 +261,109 @@ fn a_v1_manifest_resumes_by_rebuilding_its_shards() {
         "{notes:?}"
     );
 }
+
+/// The fixture trajectory with its time stamps rewritten by `stamp` (the
+/// seconds as written, e.g. `0.1`).
+fn restamped(stamp: impl Fn(&str) -> String) -> String {
+    let text = std::fs::read_to_string(data("poses/turn_then_forward.tum")).unwrap();
+    text.lines()
+        .map(|l| {
+            if l.starts_with('#') {
+                return l.to_string();
+            }
+            let (t, rest) = l.split_once(' ').unwrap();
+            format!("{} {rest}", stamp(t))
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn nanos(t: &str, base: i64) -> String {
+    let ns = (t.parse::<f64>().unwrap() * 1e9).round() as i64;
+    (base + ns).to_string()
+}
+
+#[test]
+fn regression_nanosecond_tum_stamps_are_read_as_nanoseconds() {
+    // 1311868164363181000 was read as seconds: every 0.1 s step looked like 3 years.
+    let path = std::path::Path::new("ns.tum");
+    let seconds = ego_data::parse_trajectory(
+        &restamped(|t| format!("{}", 1_311_868_164.363_181 + t.parse::<f64>().unwrap())),
+        path,
+        PoseFormat::Tum,
+    )
+    .unwrap();
+    let since_epoch = restamped(|t| nanos(t, 1_311_868_164_363_181_000));
+    let from_zero = restamped(|t| nanos(t, 0));
+    for text in [since_epoch, from_zero] {
+        let poses = ego_data::parse_trajectory(&text, path, PoseFormat::Tum).unwrap();
+        let (frames, actions, _) =
+            decisions(&poses, 1.5, MotionFrame::Camera, &Thresholds::default());
+        assert_eq!(frames, [0, 15, 30], "{}", &text[..200]);
+        assert_eq!(
+            actions,
+            ["Turn left 30.0 degrees", "Move forward 1.00 meters"]
+        );
+        let dt = poses[1].t - poses[0].t;
+        assert!((dt - 0.1).abs() < 1e-6, "{dt}");
+    }
+    assert!((seconds[0].t - 1_311_868_164.363_181).abs() < 1e-6);
+    let ns = ego_data::parse_trajectory(
+        &restamped(|t| nanos(t, 1_311_868_164_363_181_000)),
+        path,
+        PoseFormat::Tum,
+    )
+    .unwrap();
+    assert!(
+        (ns[0].t - seconds[0].t).abs() < 1e-6,
+        "{} {}",
+        ns[0].t,
+        seconds[0].t
+    );
+}
+
+#[test]
+fn seconds_tum_stamps_stay_seconds_and_ambiguous_ones_are_refused() {
+    let path = std::path::Path::new("t.tum");
+    // fractional seconds, integer seconds at 1 Hz, integer Unix seconds
+    for (stamp, dt) in [
+        (
+            Box::new(|t: &str| t.to_string()) as Box<dyn Fn(&str) -> String>,
+            0.1,
+        ),
+        (
+            Box::new(|t: &str| format!("{}", (t.parse::<f64>().unwrap() * 10.0).round() as i64)),
+            1.0,
+        ),
+        (
+            Box::new(|t: &str| {
+                format!(
+                    "{}",
+                    1_311_868_164 + (t.parse::<f64>().unwrap() * 10.0).round() as i64
+                )
+            }),
+            1.0,
+        ),
+    ] {
+        let poses = ego_data::parse_trajectory(&restamped(stamp), path, PoseFormat::Tum).unwrap();
+        assert!(((poses[1].t - poses[0].t) - dt).abs() < 1e-9);
+    }
+    // milliseconds since 1970: neither seconds nor nanoseconds
+    let e = ego_data::parse_trajectory(
+        &restamped(|t| {
+            format!(
+                "{}",
+                1_311_868_164_363 + (t.parse::<f64>().unwrap() * 1e3) as i64
+            )
+        }),
+        path,
+        PoseFormat::Tum,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("neither seconds") && e.contains("1311868164363"),
+        "{e}"
+    );
+    assert!(e.ends_with("t.tum:2"), "{e}");
+}

@@ -12,7 +12,9 @@ use super::{Bar, report};
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The trajectory: TUM `timestamp tx ty tz qx qy qz qw` (camera-to-world,
-    /// x right, y down, z forward) or KITTI (12 numbers a line).
+    /// x right, y down, z forward; time in seconds, or integer nanoseconds,
+    /// recognised from 1e12 up or a median step of 1e6 up) or KITTI (12
+    /// numbers a line).
     #[arg(long, value_name = "FILE")]
     trajectory: PathBuf,
     /// One image per trajectory line, in file-name order.
