@@ -2,63 +2,15 @@
 //! (the HTTP backend against a real server), plus its 4xx answers.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+
+mod support;
+use support::serve::{Server, dechunk, fixture};
 
 use ego_context::{EpisodeMemory, Sample};
 use ego_policy::{HttpConfig, HttpPolicy, Policy};
 use ego_qwen3vl::{Engine, GenerateOptions, LoadOptions, NativePolicy};
-
-fn fixture() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../ego-qwen3vl/tests/data/tiny")
-}
-
-struct Server {
-    child: Child,
-    url: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn start(extra: &[&str]) -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_egoactor"))
-        .args(["serve", "--model-dir"])
-        .arg(fixture())
-        .args(["--addr", "127.0.0.1:0"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let url = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap()
-        .to_string();
-    Server { child, url }
-}
-
-/// A raw HTTP/1.1 exchange: (status, body).
-fn raw(url: &str, request: &str) -> (u16, String) {
-    let host = url.trim_start_matches("http://").split('/').next().unwrap();
-    let mut s = TcpStream::connect(host).unwrap();
-    s.write_all(request.as_bytes()).unwrap();
-    let mut out = String::new();
-    s.read_to_string(&mut out).unwrap();
-    let status = out.split(' ').nth(1).unwrap().parse().unwrap();
-    let body = out.split("\r\n\r\n").nth(1).unwrap_or("").to_string();
-    (status, body)
-}
 
 fn sample() -> Sample {
     let mut m = EpisodeMemory::new("Walk to the red door and say hi");
@@ -79,7 +31,7 @@ fn sample() -> Sample {
 
 #[test]
 fn http_policy_gets_the_native_answer_from_serve() {
-    let server = start(&["--name", "tiny-egoactor"]);
+    let server = Server::start(&["--name", "tiny-egoactor"]);
     let config = HttpConfig {
         temperature: 0.0,
         max_tokens: 6,
@@ -104,23 +56,16 @@ fn http_policy_gets_the_native_answer_from_serve() {
 
 #[test]
 fn serve_lists_the_model_and_answers_bad_requests_with_4xx() {
-    let server = start(&["--max-request-bytes", "2000"]);
-    let (status, body) = raw(
-        &server.url,
-        "GET /v1/models HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
-    );
+    let server = Server::start(&["--max-request-bytes", "2000"]);
+    let (status, _, body) =
+        server.raw(b"GET /v1/models HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
     assert_eq!(status, 200);
     let v: serde_json::Value = serde_json::from_str(&body).unwrap();
     assert_eq!(v["data"][0]["id"], "tiny");
 
     let post = |body: &str| {
-        raw(
-            &server.url,
-            &format!(
-                "POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
-                body.len()
-            ),
-        )
+        let (status, _, body) = server.post(body);
+        (status, body)
     };
     let (status, body) = post("{not json");
     assert_eq!(status, 400, "{body}");
@@ -146,30 +91,14 @@ fn serve_lists_the_model_and_answers_bad_requests_with_4xx() {
     assert_eq!(status, 200, "{body}");
     let v: serde_json::Value = serde_json::from_str(&body).unwrap();
     assert!(v["usage"]["completion_tokens"].as_u64().unwrap() <= 3);
-    let (status, _) = raw(
-        &server.url,
-        "GET /v1/nope HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n",
-    );
+    let (status, _, _) =
+        server.raw(b"GET /v1/nope HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
     assert_eq!(status, 404);
-}
-
-/// The body of a chunked HTTP/1.1 answer.
-fn dechunk(mut body: &str) -> String {
-    let mut out = String::new();
-    loop {
-        let (size, rest) = body.split_once("\r\n").expect("a chunk size line");
-        let n = usize::from_str_radix(size.trim(), 16).expect("a hex chunk size");
-        if n == 0 {
-            return out;
-        }
-        out.push_str(&rest[..n]);
-        body = rest[n..].strip_prefix("\r\n").expect("CRLF after a chunk");
-    }
 }
 
 #[test]
 fn streaming_answers_are_server_sent_chunks_that_add_up_to_the_answer() {
-    let server = start(&[]);
+    let server = Server::start(&[]);
     let request = |stream: bool| {
         let body = format!(
             r#"{{"messages": [{{"role": "user", "content": "Walk to the door"}}], "max_tokens": 12, "temperature": 0, "stream": {stream}}}"#

@@ -113,9 +113,13 @@ impl Engine {
 
     /// [`Engine::prepare`] within `limits` (and never past the model's positions).
     pub fn prepare_within(&self, messages: &[Message], limits: &PromptLimits) -> Result<Prompt> {
-        let max_tokens = limits
-            .max_prompt_tokens
-            .min(self.model_limits().max_prompt_tokens);
+        let positions = self.model_limits().max_prompt_tokens;
+        // The binding limit is the one a refusal names.
+        let (max_tokens, token_limit) = if limits.max_prompt_tokens <= positions {
+            (limits.max_prompt_tokens, Limit::PromptTokens)
+        } else {
+            (positions, Limit::Positions)
+        };
         let (view, images) = template_view(messages);
         if images.len() > limits.max_images {
             return Err(over(
@@ -138,7 +142,7 @@ impl Engine {
         let coverable = max_tokens.saturating_mul(self.max_token_bytes);
         if text_bytes > coverable {
             return Err(over(
-                Limit::PromptTokens,
+                token_limit,
                 format!("prompt tokens (at least, for {text_bytes} bytes of text)"),
                 text_bytes.div_ceil(self.max_token_bytes) as u64,
                 max_tokens as u64,
@@ -170,7 +174,7 @@ impl Engine {
         }
         if image_tokens > max_tokens {
             return Err(over(
-                Limit::PromptTokens,
+                token_limit,
                 "prompt tokens (at least, the image tokens alone)".into(),
                 image_tokens as u64,
                 max_tokens as u64,
@@ -188,7 +192,7 @@ impl Engine {
             .map_err(|e| Error::Tokenizer(e.to_string()))?;
         if enc.len() > max_tokens {
             return Err(over(
-                Limit::PromptTokens,
+                token_limit,
                 "prompt tokens".into(),
                 enc.len() as u64,
                 max_tokens as u64,
