@@ -149,9 +149,11 @@ impl HttpPolicy {
             if let Some(key) = &self.api_key {
                 req = req.header("Authorization", &format!("Bearer {key}"));
             }
+            let mut asked_wait = None;
             let failure = match req.send(body) {
                 Ok(mut resp) => {
                     let status = resp.status().as_u16();
+                    asked_wait = retry_after(&resp);
                     match resp.body_mut().with_config().limit(MAX_BODY).read_to_vec() {
                         // A well-formed answer is never retried: say what came back.
                         Ok(bytes) if (200..300).contains(&status) => {
@@ -182,7 +184,8 @@ impl HttpPolicy {
                                 body: snippet(&text),
                                 attempts,
                             };
-                            if status < 500 || !retry_left {
+                            // 429 and 5xx are the server's state, worth another try.
+                            if (status < 500 && status != 429) || !retry_left {
                                 return Err(err);
                             }
                             err
@@ -195,11 +198,14 @@ impl HttpPolicy {
             if !retry_left {
                 return Err(failure);
             }
+            // A server that says when to come back (`Retry-After`) is waited for that
+            // long, and not at all when that is past the decision's budget.
+            let wait = asked_wait.map_or(backoff, |w| w.max(backoff));
             let left = deadline.saturating_duration_since(Instant::now());
-            if backoff >= left {
+            if wait >= left {
                 return Err(failure);
             }
-            std::thread::sleep(backoff);
+            std::thread::sleep(wait);
             backoff = backoff.saturating_mul(2);
         }
     }
@@ -354,6 +360,13 @@ fn completion_text(body: &str, url: &str, fallback_model: &str) -> Result<(Strin
         });
     }
     Ok((model, text))
+}
+
+/// A `Retry-After` of whole seconds (the HTTP-date form is not read), at most an hour.
+fn retry_after(resp: &ureq::http::Response<ureq::Body>) -> Option<Duration> {
+    let v = resp.headers().get("retry-after")?.to_str().ok()?;
+    let s: u64 = v.trim().parse().ok()?;
+    Some(Duration::from_secs(s.min(3600)))
 }
 
 #[cfg(test)]

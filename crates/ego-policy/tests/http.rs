@@ -34,6 +34,8 @@ enum Reply {
     Answer(u16, String),
     Bytes(u16, Vec<u8>),
     Hang(Duration),
+    /// A status with `Retry-After: seconds`.
+    Busy(u16, u64),
 }
 
 /// Serves one reply per request, in order, then stops. Returns the base URL
@@ -73,6 +75,14 @@ fn serve(replies: Vec<Reply>) -> (String, mpsc::Receiver<Got>) {
                 Reply::Bytes(status, bytes) => {
                     let _ =
                         req.respond(tiny_http::Response::from_data(bytes).with_status_code(status));
+                }
+                Reply::Busy(status, s) => {
+                    let h = tiny_http::Header::from_bytes("Retry-After", s.to_string()).unwrap();
+                    let _ = req.respond(
+                        tiny_http::Response::from_string("busy")
+                            .with_status_code(status)
+                            .with_header(h),
+                    );
                 }
                 Reply::Hang(d) => {
                     thread::sleep(d);
@@ -250,6 +260,54 @@ fn gives_up_after_the_retries_on_5xx() {
     );
     assert!(e.to_string().contains("busy"));
     assert_eq!(rx.try_iter().count(), 3);
+}
+
+#[test]
+fn a_server_that_says_when_to_come_back_is_waited_for() {
+    for status in [503, 429] {
+        let (url, rx) = serve(vec![
+            Reply::Busy(status, 1),
+            Reply::Answer(200, completion("Look up 10 degrees")),
+        ]);
+        let t0 = std::time::Instant::now();
+        let d = HttpPolicy::new(config(&url))
+            .unwrap()
+            .decide(&sample(1))
+            .unwrap();
+        assert_eq!(d.attempts, 2, "{status}");
+        assert!(
+            t0.elapsed() >= Duration::from_secs(1),
+            "{status}: {:?}",
+            t0.elapsed()
+        );
+        assert_eq!(rx.try_iter().count(), 2);
+    }
+}
+
+#[test]
+fn a_wait_past_the_budget_ends_the_decision_at_once() {
+    let (url, rx) = serve(vec![
+        Reply::Busy(503, 120),
+        Reply::Answer(200, completion("x")),
+    ]);
+    let t0 = std::time::Instant::now();
+    let e = HttpPolicy::new(config(&url))
+        .unwrap()
+        .decide(&sample(1))
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::Status {
+                status: 503,
+                attempts: 1,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+    assert_eq!(rx.try_iter().count(), 1);
 }
 
 #[test]
