@@ -53,6 +53,8 @@ pub use self::pose::{
     CameraPose, MotionFrame, PoseFormat, TUM_NANOSECOND_STEP, TUM_NANOSECONDS_FROM, mean_down,
     motion_between, parse_trajectory, read_trajectory,
 };
-pub use self::poses::{Annotations, PosesConfig, build_poses, decisions};
+pub use self::poses::{
+    Annotations, INTERVAL_RANGE, KITTI_FPS_RANGE, PosesConfig, build_poses, decisions,
+};
 pub use self::sim::{SimConfig, build_sim, sim_units};
 pub use self::vlnce::{VlnceConfig, build_vlnce};

@@ -232,17 +232,26 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
     Ok(())
 }
 
+/// The seconds between decisions `--interval` may ask for.
+pub const INTERVAL_RANGE: std::ops::RangeInclusive<f64> = 0.01..=3600.0;
+/// The frame rates `--kitti-fps` may give a KITTI trajectory.
+pub const KITTI_FPS_RANGE: std::ops::RangeInclusive<f64> = 0.1..=1000.0;
+
 /// Builds (or resumes) a dataset from one video's poses in `dir`.
 pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) -> Result<Manifest> {
-    if !(config.interval.is_finite() && (0.01..=3600.0).contains(&config.interval)) {
+    if !(config.interval.is_finite() && INTERVAL_RANGE.contains(&config.interval)) {
         return Err(Error::Option(format!(
-            "--interval must be in [0.01, 3600] seconds, got {}",
+            "--interval must be in [{}, {}] seconds, got {:?}",
+            INTERVAL_RANGE.start(),
+            INTERVAL_RANGE.end(),
             config.interval
         )));
     }
-    if !(config.kitti_fps.is_finite() && (0.1..=1000.0).contains(&config.kitti_fps)) {
+    if !(config.kitti_fps.is_finite() && KITTI_FPS_RANGE.contains(&config.kitti_fps)) {
         return Err(Error::Option(format!(
-            "--kitti-fps must be in [0.1, 1000] frames per second, got {}",
+            "--kitti-fps must be in [{}, {}] frames per second, got {:?}",
+            KITTI_FPS_RANGE.start(),
+            KITTI_FPS_RANGE.end(),
             config.kitti_fps
         )));
     }

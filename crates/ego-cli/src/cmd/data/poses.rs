@@ -2,9 +2,10 @@
 
 use std::path::PathBuf;
 
-use ego_data::{PosesConfig, build_poses};
+use ego_data::{INTERVAL_RANGE, KITTI_FPS_RANGE, PosesConfig, build_poses};
 
 use super::{Bar, report};
+use crate::cmd::bounds::in_range;
 
 /// Reads a TUM (or KITTI) trajectory off into actions every `--interval`
 /// seconds (5 degrees / 0.1 m thresholds, opposite motions cancel) and ends
@@ -27,14 +28,14 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Seconds between decisions.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = in_range(*INTERVAL_RANGE.start(), *INTERVAL_RANGE.end()))]
     interval: f64,
     /// camera (motion in the camera's own axes) or gravity (gravity-aligned:
     /// "down" is the mean camera y axis; use when the head pitches).
     #[arg(long, default_value = "camera")]
     motion_frame: String,
     /// Frame rate of a KITTI trajectory (it has no time stamps).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = in_range(*KITTI_FPS_RANGE.start(), *KITTI_FPS_RANGE.end()))]
     kitti_fps: f64,
 }
 
