@@ -48,8 +48,9 @@ pub use self::policies::PolicySpec;
 pub use self::render::{Camera, Renderer, render_pose, save_png};
 pub use self::rollout::{Rollout, rollout_oracle};
 pub use self::scene::{
-    Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, MAX_SCENE_BYTES,
-    Object, Opening, Panel, Person, Posture, Region, SCENE_VERSION, Scene, Wall, object_size,
+    Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, MAX_FLOOR_TILES,
+    MAX_SCENE_BYTES, MAX_SCENE_ITEMS, Object, Opening, Panel, Person, Posture, Region,
+    SCENE_VERSION, Scene, Wall, object_size,
 };
 pub use self::sim_io::{SharedWorld, SimBody, SimCamera, SimIo, SimSkills, lock};
 pub use self::suites::{episodes, generate_episode};

@@ -458,6 +458,21 @@ pub fn object_size(kind: &str) -> [f64; 3] {
 /// The largest scene file read, bytes (64 mebibytes; a generated scene is a few kilobytes).
 pub const MAX_SCENE_BYTES: u64 = 64 << 20;
 
+/// The most items a scene holds: walls, wall openings, boxes, objects,
+/// people, doors, windows, paintings, lamps, chairs, beds and regions
+/// together. An item close to the camera can cover the whole frame, and the
+/// rasterizer fills every covering triangle: 200,000 overlapping walls took
+/// over a minute a frame. At this cap the worst case measured (every item a
+/// frame-filling panel, on the largest floor admitted) renders a 640x480
+/// frame in about half a second on one core (`cargo bench -p ego-sim --bench
+/// render -- at_the_scene_cap`); generated scenes hold at most 58.
+pub const MAX_SCENE_ITEMS: usize = 256;
+
+/// The most checker tiles a floor has (two triangles each): 100 m by 100 m at
+/// 0.2 m tiles. At the smallest tile, 0.05 m, the largest floor was 4
+/// million tiles, a 400-megabyte mesh built in a second.
+pub const MAX_FLOOR_TILES: u64 = 250_000;
+
 impl Scene {
     /// Reads and validates a scene file of at most [`MAX_SCENE_BYTES`]
     /// (`--scene /dev/zero` is refused, not read for ever).
@@ -517,6 +532,7 @@ impl Scene {
                 self.version
             ));
         }
+        self.check_items()?;
         let f = &self.floor;
         finite("floor.min", &f.min)?;
         finite("floor.max", &f.max)?;
@@ -529,6 +545,14 @@ impl Scene {
         if !(f.tile.is_finite() && f.tile >= 0.05) {
             return Err(format!(
                 "floor.tile: must be at least 0.05 m (got {})",
+                f.tile
+            ));
+        }
+        let tiles =
+            ((f.max[0] - f.min[0]) / f.tile).ceil() * ((f.max[1] - f.min[1]) / f.tile).ceil();
+        if tiles > MAX_FLOOR_TILES as f64 {
+            return Err(format!(
+                "floor.tile: {} m tiles make {tiles} tiles on this floor, at most {MAX_FLOOR_TILES} (MAX_FLOOR_TILES): use larger tiles",
                 f.tile
             ));
         }
@@ -649,6 +673,38 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// Refuses more than [`MAX_SCENE_ITEMS`] items, before any per-item check
+    /// (some compare items pairwise).
+    fn check_items(&self) -> std::result::Result<(), String> {
+        let openings: usize = self.walls.iter().map(|w| w.openings.len()).sum();
+        let lists = [
+            ("walls", self.walls.len()),
+            ("openings", openings),
+            ("boxes", self.boxes.len()),
+            ("objects", self.objects.len()),
+            ("people", self.people.len()),
+            ("doors", self.doors.len()),
+            ("windows", self.windows.len()),
+            ("paintings", self.paintings.len()),
+            ("lamps", self.lamps.len()),
+            ("chairs", self.chairs.len()),
+            ("beds", self.beds.len()),
+            ("regions", self.regions.len()),
+        ];
+        let total: usize = lists.iter().map(|(_, n)| n).sum();
+        if total <= MAX_SCENE_ITEMS {
+            return Ok(());
+        }
+        let held: Vec<String> = (lists.iter())
+            .filter(|(_, n)| *n > 0)
+            .map(|(name, n)| format!("{name} {n}"))
+            .collect();
+        Err(format!(
+            "{total} items ({}), at most {MAX_SCENE_ITEMS} (MAX_SCENE_ITEMS: walls, wall openings, boxes, objects, people, doors, windows, paintings, lamps, chairs, beds and regions together)",
+            held.join(", ")
+        ))
     }
 
     /// A scene with only a floor.
