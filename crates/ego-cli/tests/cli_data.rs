@@ -76,7 +76,9 @@ fn a_killed_sim_build_resumes_to_the_same_bytes() {
     let dir = scratch("killed");
     let mut child = bin().args(sim_args(&dir)).spawn().unwrap();
     let start = Instant::now();
-    while !dir.join("shard-00000.jsonl").exists() && start.elapsed() < Duration::from_mins(1) {
+    // The manifest is written just after the first shard: waiting for the shard
+    // alone could kill the build before it (then there is no manifest to read).
+    while !dir.join("manifest.json").exists() && start.elapsed() < Duration::from_mins(1) {
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap();
