@@ -10,12 +10,13 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::pixels::{EncodedImage, ImageOptions, scale_and_encode};
 use crate::sample::{HistoryEntry, ImageRef, RecentEntry, Sample};
-use crate::select::{Selection, select_frames};
+use crate::select::{HISTORY_LEN, RECENT_LEN, Selection, select_frames};
 
 #[derive(Debug, Clone)]
 struct StoredFrame {
     t: f64,
-    pixels: Arc<RgbImage>,
+    /// `None` once [`EpisodeMemory::compact`] found no sample will need them.
+    pixels: Option<Arc<RgbImage>>,
     actions: Option<String>,
     // Each frame is resized and encoded at most once per resolution over the episode.
     history: OnceLock<Arc<EncodedImage>>,
@@ -120,7 +121,7 @@ impl EpisodeMemory {
         }
         self.frames.push(StoredFrame {
             t,
-            pixels,
+            pixels: Some(pixels),
             actions: None,
             history: OnceLock::new(),
             recent: OnceLock::new(),
@@ -145,9 +146,9 @@ impl EpisodeMemory {
         self.frames.get(i).map(|f| f.t)
     }
 
-    /// The pixels of frame `i`.
+    /// The pixels of frame `i` (`None` after [`EpisodeMemory::compact`] dropped them).
     pub fn pixels(&self, i: usize) -> Option<&Arc<RgbImage>> {
-        self.frames.get(i).map(|f| &f.pixels)
+        self.frames.get(i).and_then(|f| f.pixels.as_ref())
     }
 
     /// The actions recorded after frame `i`.
@@ -171,7 +172,12 @@ impl EpisodeMemory {
         let history = (sel.history.iter())
             .map(|&i| {
                 let f = &self.frames[i];
-                let image = self.encoded(&f.history, &f.pixels, self.options.history_height)?;
+                let image = self.encoded(
+                    i,
+                    &f.history,
+                    f.pixels.as_ref(),
+                    self.options.history_height,
+                )?;
                 Ok(HistoryEntry {
                     image: ImageRef::Jpeg(image),
                     t: f.t,
@@ -182,7 +188,8 @@ impl EpisodeMemory {
         let recent = (sel.recent.iter())
             .map(|&i| {
                 let f = &self.frames[i];
-                let image = self.encoded(&f.recent, &f.pixels, self.options.recent_height)?;
+                let image =
+                    self.encoded(i, &f.recent, f.pixels.as_ref(), self.options.recent_height)?;
                 let actions = if Some(i) == last {
                     None
                 } else {
@@ -206,35 +213,96 @@ impl EpisodeMemory {
         let history = sel
             .history
             .iter()
-            .map(|&i| (&f[i].history, &f[i].pixels, o.history_height));
+            .map(|&i| (i, &f[i].history, f[i].pixels.as_ref(), o.history_height));
         let recent = sel
             .recent
             .iter()
-            .map(|&i| (&f[i].recent, &f[i].pixels, o.recent_height));
+            .map(|&i| (i, &f[i].recent, f[i].pixels.as_ref(), o.recent_height));
         let missing: Vec<_> = history
             .chain(recent)
-            .filter(|(slot, _, _)| slot.get().is_none())
+            .filter(|(_, slot, _, _)| slot.get().is_none())
             .collect();
         if missing.len() < 2 {
             return Ok(());
         }
         missing
             .into_par_iter()
-            .try_for_each(|(slot, pixels, height)| self.encoded(slot, pixels, height).map(drop))
+            .try_for_each(|(i, slot, pixels, height)| {
+                self.encoded(i, slot, pixels, height).map(drop)
+            })
     }
 
     fn encoded(
         &self,
+        index: usize,
         slot: &OnceLock<Arc<EncodedImage>>,
-        pixels: &RgbImage,
+        pixels: Option<&Arc<RgbImage>>,
         height: u32,
     ) -> Result<Arc<EncodedImage>> {
         if let Some(e) = slot.get() {
             return Ok(Arc::clone(e));
         }
+        let pixels = pixels.ok_or_else(|| {
+            Error::InvalidFrame(format!(
+                "frame {index} was compacted away, yet the selection shows it at {height}p"
+            ))
+        })?;
         let e = Arc::new(scale_and_encode(pixels, height, self.options.jpeg_quality)?);
         // Another thread may have won the race; either encoding is the same frame.
         Ok(Arc::clone(slot.get_or_init(|| e)))
+    }
+
+    /// Frees what no sample of this episode can show again, so memory grows by one
+    /// history JPEG per frame instead of one full frame: a frame older than the recent
+    /// window keeps only its history-resolution JPEG (encoded now if it was never
+    /// shown), and a frame the selection rule can never pick again (after frame 0 and
+    /// before the pool's second pick, which only moves forward) keeps only its time and
+    /// actions. Samples are the same with or without it. Returns the bytes freed.
+    pub fn compact(&mut self) -> Result<usize> {
+        let n = self.frames.len();
+        // The current sample's recent window starts at n - 3; later ones start later.
+        let older = n.saturating_sub(RECENT_LEN);
+        let pool = older;
+        let unpickable = if pool > HISTORY_LEN {
+            1..first_history_pick_after_zero(pool)
+        } else {
+            0..0
+        };
+        let (height, quality) = (self.options.history_height, self.options.jpeg_quality);
+        let mut freed = 0;
+        for (i, f) in self.frames[..older].iter_mut().enumerate() {
+            if unpickable.contains(&i) {
+                freed += f.pixels.take().map_or(0, |p| p.as_raw().len());
+                freed += take_jpeg(&mut f.history) + take_jpeg(&mut f.recent);
+                continue;
+            }
+            if let Some(p) = f.pixels.take() {
+                if f.history.get().is_none() {
+                    let e = Arc::new(scale_and_encode(&p, height, quality)?);
+                    let _ = f.history.set(e);
+                }
+                freed += p.as_raw().len();
+            }
+            freed += take_jpeg(&mut f.recent);
+        }
+        Ok(freed)
+    }
+
+    /// Bytes of pixels and JPEGs the memory holds.
+    pub fn bytes_held(&self) -> usize {
+        self.frames
+            .iter()
+            .map(|f| {
+                f.pixels.as_ref().map_or(0, |p| p.as_raw().len())
+                    + f.history.get().map_or(0, |e| e.jpeg().len())
+                    + f.recent.get().map_or(0, |e| e.jpeg().len())
+            })
+            .sum()
+    }
+
+    /// Frames that still hold their pixels.
+    pub fn frames_with_pixels(&self) -> usize {
+        self.frames.iter().filter(|f| f.pixels.is_some()).count()
     }
 
     /// How many (frame, resolution) encodings the cache holds.
@@ -244,6 +312,16 @@ impl EpisodeMemory {
             .map(|f| usize::from(f.history.get().is_some()) + usize::from(f.recent.get().is_some()))
             .sum()
     }
+}
+
+/// The history pool's second pick (`k = 1`) for a pool of `m > 10` frames; it never
+/// decreases as the pool grows, so frames between 0 and it are never picked again.
+fn first_history_pick_after_zero(m: usize) -> usize {
+    select_frames(m + RECENT_LEN).history[1]
+}
+
+fn take_jpeg(slot: &mut OnceLock<Arc<EncodedImage>>) -> usize {
+    slot.take().map_or(0, |e| e.jpeg().len())
 }
 
 #[cfg(test)]
@@ -313,6 +391,58 @@ mod tests {
         };
         assert!(Arc::ptr_eq(x, y));
         assert_eq!(m.cached_encodings(), expected_unique.len());
+    }
+
+    fn jpegs(s: &Sample) -> Vec<Vec<u8>> {
+        let history = s.history.iter().map(|h| &h.image);
+        let recent = s.recent.iter().map(|r| &r.image);
+        history
+            .chain(recent)
+            .map(|i| match i {
+                ImageRef::Jpeg(e) => e.jpeg().to_vec(),
+                other => panic!("{other:?}"),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn compaction_keeps_every_sample_and_bounds_memory() {
+        let opts = ImageOptions {
+            history_height: 24,
+            recent_height: 48,
+            ..ImageOptions::default()
+        };
+        let mut whole = EpisodeMemory::with_options("walk", opts.clone());
+        let mut compact = EpisodeMemory::with_options("walk", opts);
+        let mut freed = 0;
+        for i in 0..200 {
+            for m in [&mut whole, &mut compact] {
+                m.push_frame(f64::from(i), frame(i)).unwrap();
+            }
+            let (a, b) = (whole.sample().unwrap(), compact.sample().unwrap());
+            assert_eq!(jpegs(&a), jpegs(&b), "step {i}");
+            assert_eq!(a.recent.len(), b.recent.len());
+            for m in [&mut whole, &mut compact] {
+                m.record_action_text(format!("Turn left {i}.0 degrees"))
+                    .unwrap();
+            }
+            freed += compact.compact().unwrap();
+            // A second sample at the same step still works after compaction.
+            assert_eq!(jpegs(&compact.sample().unwrap()), jpegs(&a));
+        }
+        assert!(freed > 0);
+        assert_eq!(
+            compact.frames_with_pixels(),
+            3,
+            "only the recent window keeps pixels"
+        );
+        assert!(whole.frames_with_pixels() == 200);
+        // Frames 1..pick₁ are gone entirely: fewer history JPEGs than frames.
+        let held_jpegs = compact.cached_encodings();
+        assert!(held_jpegs < 200, "{held_jpegs}");
+        assert!(compact.bytes_held() * 10 < whole.bytes_held());
+        assert_eq!(compact.actions(5), whole.actions(5));
+        assert_eq!(compact.time(5), Some(5.0));
     }
 
     #[test]

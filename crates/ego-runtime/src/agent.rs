@@ -414,6 +414,8 @@ impl Agent {
         memory
             .record_actions(&report.executed)
             .map_err(|e| fault(&rec, &e))?;
+        // Keeps the episode's memory at one small JPEG per old frame.
+        memory.compact().map_err(|e| fault(&rec, &e))?;
         rec.timings.plan_ms = report.plan_ms;
         rec.timings.execute_ms = ms(t.elapsed()) - report.plan_ms;
         rec.segments = report.planned;

@@ -26,17 +26,27 @@ pub(crate) struct AppState {
     /// Sampling defaults from the checkpoint's `generation_config.json`.
     pub(crate) defaults: GenerateOptions,
     pub(crate) seq: AtomicU64,
+    pub(crate) sessions: crate::sessions::Sessions,
 }
 
-pub(crate) fn router(state: AppState) -> Router {
+pub(crate) fn router(state: Arc<AppState>) -> Router {
     Router::new()
         .route("/v1/models", get(models))
         .route("/models", get(models))
         .route("/v1/chat/completions", post(chat))
         .route("/chat/completions", post(chat))
         .fallback(no_route)
+        .route("/v1/egoacting/sessions", post(crate::session_api::open))
+        .route(
+            "/v1/egoacting/sessions/{id}",
+            get(crate::session_api::show).delete(crate::session_api::close),
+        )
+        .route(
+            "/v1/egoacting/sessions/{id}/steps",
+            post(crate::session_api::step),
+        )
         .method_not_allowed_fallback(not_allowed)
-        .with_state(Arc::new(state))
+        .with_state(state)
 }
 
 async fn no_route(uri: Uri) -> ApiError {
@@ -63,15 +73,26 @@ pub(crate) fn now_s() -> u64 {
         .map_or(0, |d| d.as_secs())
 }
 
-/// The request's sampling options over the checkpoint's defaults, each checked.
-fn options(
-    req: &ego_context::ChatRequest,
+/// Sampling fields a client may set (a chat request's, or a session's `options`).
+#[derive(Debug, Clone, Copy, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct Sampling {
+    pub(crate) max_tokens: Option<u32>,
+    pub(crate) temperature: Option<f64>,
+    pub(crate) top_p: Option<f64>,
+    pub(crate) top_k: Option<u32>,
+    pub(crate) seed: Option<u64>,
+}
+
+/// `fields` over the checkpoint's defaults, each checked.
+pub(crate) fn sampling(
+    fields: &Sampling,
     defaults: &GenerateOptions,
     max_tokens: usize,
 ) -> Result<GenerateOptions, ApiError> {
     let bad = |m: String| ApiError::invalid(StatusCode::BAD_REQUEST, m);
     let mut o = defaults.clone();
-    if let Some(m) = req.max_completion_tokens.or(req.max_tokens) {
+    if let Some(m) = fields.max_tokens {
         if !(1..=max_tokens).contains(&(m as usize)) {
             return Err(bad(format!(
                 "`max_tokens` must be an integer in 1..={max_tokens} (the server's --max-tokens-limit)"
@@ -79,32 +100,54 @@ fn options(
         }
         o.max_new_tokens = m as usize;
     }
-    if let Some(t) = req.temperature {
+    if let Some(t) = fields.temperature {
         if !(0.0..=100.0).contains(&t) {
             return Err(bad("`temperature` must be in [0, 100]".into()));
         }
         o.temperature = t;
     }
-    if let Some(p) = req.top_p {
+    if let Some(p) = fields.top_p {
         if !(p > 0.0 && p <= 1.0) {
             return Err(bad("`top_p` must be in (0, 1]".into()));
         }
         o.top_p = p;
     }
-    if let Some(k) = req.top_k {
+    if let Some(k) = fields.top_k {
         o.top_k = k as usize;
     }
-    if let Some(s) = req.seed {
+    if let Some(s) = fields.seed {
         o.seed = s;
-    }
-    if req.n.is_some_and(|n| n != 1) {
-        return Err(bad("only `n` = 1 is supported".into()));
     }
     Ok(o)
 }
 
+/// A chat request's sampling options.
+fn options(
+    req: &ego_context::ChatRequest,
+    defaults: &GenerateOptions,
+    max_tokens: usize,
+) -> Result<GenerateOptions, ApiError> {
+    if req.n.is_some_and(|n| n != 1) {
+        return Err(ApiError::invalid(
+            StatusCode::BAD_REQUEST,
+            "only `n` = 1 is supported",
+        ));
+    }
+    let fields = Sampling {
+        max_tokens: req.max_completion_tokens.or(req.max_tokens),
+        temperature: req.temperature,
+        top_p: req.top_p,
+        top_k: req.top_k,
+        seed: req.seed,
+    };
+    sampling(&fields, defaults, max_tokens)
+}
+
 /// The body, within the size limit and the body timeout.
-async fn read_body(request: Request, config: &ServeConfig) -> Result<axum::body::Bytes, ApiError> {
+pub(crate) async fn read_body(
+    request: Request,
+    config: &ServeConfig,
+) -> Result<axum::body::Bytes, ApiError> {
     let limit = config.max_request_bytes;
     let too_big = || {
         ApiError::invalid(

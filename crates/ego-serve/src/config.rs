@@ -30,6 +30,13 @@ pub struct ServeConfig {
     /// A connection is asked to close (HTTP/2 GOAWAY, HTTP/1 `Connection: close`) once
     /// it is this old; requests in flight finish first.
     pub connection_lifetime: Duration,
+    /// EgoActing sessions open at once (503 past it).
+    pub max_sessions: usize,
+    /// A session idle this long expires (410 after).
+    pub session_ttl: Duration,
+    /// Frames one session may hold (413 past it). Old frames keep only their history
+    /// JPEG (about 10 kilobytes at 240p), so this bounds a session's memory.
+    pub max_session_frames: usize,
 }
 
 /// `--max-image-pixels`' default: 1280×1280 after the processor's resize (6,400 patches
@@ -59,6 +66,9 @@ impl Default for ServeConfig {
             header_timeout: Duration::from_secs(10),
             body_timeout: Duration::from_secs(30),
             connection_lifetime: Duration::from_mins(10),
+            max_sessions: 8,
+            session_ttl: Duration::from_mins(5),
+            max_session_frames: 3600,
         }
     }
 }

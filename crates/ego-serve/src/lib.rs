@@ -20,11 +20,14 @@ mod api;
 mod config;
 mod error;
 mod listener;
+mod session_api;
+mod sessions;
 mod stream;
 mod worker;
 
 use std::net::SocketAddr;
 use std::sync::atomic::AtomicU64;
+use std::time::Duration;
 
 use anyhow::Context;
 use ego_qwen3vl::{Engine, GenerateOptions};
@@ -72,9 +75,19 @@ pub fn serve(
         config: config.clone(),
         defaults,
         seq: AtomicU64::new(0),
+        sessions: sessions::Sessions::new(config.session_ttl, config.max_sessions),
     };
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;
+        let state = std::sync::Arc::new(state);
+        let sweep = (config.session_ttl / 4).clamp(Duration::from_secs(1), Duration::from_secs(30));
+        let swept = state.clone();
+        tokio::spawn(async move {
+            loop {
+                tokio::time::sleep(sweep).await;
+                swept.sessions.sweep();
+            }
+        });
         ready(addr)?;
         listener::accept_loop(listener, api::router(state), config).await;
         Ok(())

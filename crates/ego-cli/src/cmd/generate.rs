@@ -65,9 +65,20 @@ pub fn device(cpu: bool) -> anyhow::Result<Device> {
 
 /// Loads the engine for `model_dir` with `lora`.
 pub fn load(model_dir: &Path, lora: Option<&Path>, cpu: bool) -> anyhow::Result<Engine> {
+    load_with(model_dir, lora, cpu, LoadOptions::default().vision_cache)
+}
+
+/// [`load`] with a vision-feature cache of `vision_cache` frames.
+pub fn load_with(
+    model_dir: &Path,
+    lora: Option<&Path>,
+    cpu: bool,
+    vision_cache: usize,
+) -> anyhow::Result<Engine> {
     let options = LoadOptions {
         lora: lora.map(Path::to_path_buf),
         device: device(cpu)?,
+        vision_cache,
         ..LoadOptions::default()
     };
     Engine::load(model_dir, &options).with_context(|| format!("loading {}", model_dir.display()))

@@ -60,6 +60,15 @@ pub struct Args {
     /// Seconds a client has to send its request body.
     #[arg(long, default_value_t = 30.0, value_parser = in_range(0.1, 3600.0))]
     pub body_timeout: f64,
+    /// EgoActing sessions open at once.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(0..=1024))]
+    pub max_sessions: u64,
+    /// Seconds a session may stay idle before it expires.
+    #[arg(long, default_value_t = 300.0, value_parser = in_range(1.0, 86_400.0))]
+    pub session_ttl: f64,
+    /// Frames one session may hold (old frames keep only a small JPEG).
+    #[arg(long, default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    pub max_session_frames: u64,
     /// Run on the CPU even when built with CUDA.
     #[arg(long)]
     pub cpu: bool,
@@ -81,13 +90,24 @@ impl Args {
             max_queue: self.max_queue as usize,
             header_timeout: Duration::from_secs_f64(self.header_timeout),
             body_timeout: Duration::from_secs_f64(self.body_timeout),
+            max_sessions: self.max_sessions as usize,
+            session_ttl: Duration::from_secs_f64(self.session_ttl),
+            max_session_frames: self.max_session_frames as usize,
             ..ServeConfig::default()
         }
     }
 
     /// Runs the server until the process is stopped.
     pub fn run(self) -> anyhow::Result<()> {
-        let mut engine = super::generate::load(&self.model_dir, self.lora.as_deref(), self.cpu)?;
+        // Room for every open session's selected frames (13, and the history picks that
+        // come next) besides the stateless requests'.
+        let vision_cache = 64 + 16 * self.max_sessions as usize;
+        let mut engine = super::generate::load_with(
+            &self.model_dir,
+            self.lora.as_deref(),
+            self.cpu,
+            vision_cache,
+        )?;
         if let Some(n) = &self.name {
             engine = engine.with_name(n.clone());
         }
