@@ -93,7 +93,13 @@ impl FrameStore {
     }
 
     /// Stores a frame received at `t` (the source's id when it has one).
-    pub(crate) fn publish(&self, id: Option<u64>, t: f64, image: image::RgbImage) {
+    pub(crate) fn publish(
+        &self,
+        id: Option<u64>,
+        t: f64,
+        image: image::RgbImage,
+        jpeg: Option<Arc<[u8]>>,
+    ) {
         let mut l = self.latest.lock().unwrap_or_else(PoisonError::into_inner);
         l.count += 1;
         tracing::trace!(frame = l.count, camera = %self.name, "camera frame");
@@ -101,6 +107,7 @@ impl FrameStore {
             id: id.unwrap_or(l.count),
             t,
             image: Arc::new(image),
+            jpeg,
         });
         l.error = None;
     }
@@ -224,10 +231,10 @@ async fn receive(endpoint: String, store: FrameStore) {
                     endpoint: endpoint.clone(),
                     message: format!("bad JPEG: {e}"),
                 })?;
-            Ok((m.frame_id, img.to_rgb8()))
+            Ok((m.frame_id, img.to_rgb8(), Arc::<[u8]>::from(m.jpeg)))
         });
         match decoded {
-            Ok((id, img)) => store.publish(id.map(u64::from), t, img),
+            Ok((id, img, jpeg)) => store.publish(id.map(u64::from), t, img, Some(jpeg)),
             Err(e) => store.set_error(e.to_string()),
         }
     }

@@ -60,15 +60,17 @@ impl V4l2Camera {
                     Err(e) => return shared.set_error(format!("capture: {e}")),
                 };
                 let t = shared.now();
-                let img = if fourcc == v4l::FourCC::new(b"MJPG") {
+                let mjpeg = fourcc == v4l::FourCC::new(b"MJPG");
+                let img = if mjpeg {
                     image::load_from_memory_with_format(buf, image::ImageFormat::Jpeg)
                         .ok()
                         .map(|i| i.to_rgb8())
                 } else {
                     yuyv_to_rgb(buf, fmt.width, fmt.height)
                 };
+                let jpeg = mjpeg.then(|| std::sync::Arc::<[u8]>::from(buf));
                 match img {
-                    Some(i) => shared.publish(Some(u64::from(meta.sequence)), t, i),
+                    Some(i) => shared.publish(Some(u64::from(meta.sequence)), t, i, jpeg),
                     None => shared.set_error("undecodable frame".into()),
                 }
             }

@@ -22,6 +22,7 @@ impl Camera for StillCamera {
             id: self.0,
             t: 0.0,
             image: Arc::new(image::RgbImage::new(64, 48)),
+            jpeg: None,
         })
     }
 }

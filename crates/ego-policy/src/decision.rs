@@ -29,6 +29,48 @@ pub trait Policy {
     fn begin_episode(&mut self, seed: u64) {
         let _ = seed;
     }
+
+    /// Whether this policy decides from the newest frame alone ([`Policy::decide_frame`])
+    /// and keeps the episode itself (a server-side session). The agent then builds no
+    /// sample: it hands over each camera frame as it came.
+    fn wants_frames(&self) -> bool {
+        false
+    }
+
+    /// Decides from the newest frame of the episode (only asked of a policy whose
+    /// [`Policy::wants_frames`] is true).
+    fn decide_frame(&mut self, step: &FrameStep) -> Result<Decision> {
+        let _ = step;
+        Err(crate::Error::Config(format!(
+            "policy {} decides from samples, not frames",
+            self.model()
+        )))
+    }
+}
+
+/// One camera frame of an episode, for a policy that keeps the episode itself.
+#[derive(Debug, Clone)]
+pub struct FrameStep {
+    /// The episode's instruction.
+    pub instruction: std::sync::Arc<str>,
+    /// The frame's index in the episode, from 0.
+    pub index: u64,
+    /// Capture time, seconds since the episode began.
+    pub t: f64,
+    /// The frame.
+    pub image: CameraImage,
+    /// Canonical text of the actions executed after the previous frame (`None` for the
+    /// first frame; empty when none were).
+    pub executed: Option<String>,
+}
+
+/// A camera frame as the camera delivered it.
+#[derive(Debug, Clone)]
+pub enum CameraImage {
+    /// Decoded pixels (a simulator's frame).
+    Pixels(std::sync::Arc<image::RgbImage>),
+    /// The JPEG the camera sent, untouched.
+    Jpeg(std::sync::Arc<[u8]>),
 }
 
 /// Where the time of one decision went.

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use ego_context::Sample;
 
-use crate::decision::{Decision, Policy, ScriptedPolicy};
+use crate::decision::{Decision, FrameStep, Policy, ScriptedPolicy};
 use crate::error::{Error, Result};
 
 /// A policy that always answers the same text (`stop` answers `Stop and no
@@ -124,6 +124,20 @@ impl Policy for SharedPolicy {
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
             .begin_episode(seed);
+    }
+
+    fn wants_frames(&self) -> bool {
+        self.inner
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .wants_frames()
+    }
+
+    fn decide_frame(&mut self, step: &FrameStep) -> Result<Decision> {
+        self.inner
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .decide_frame(step)
     }
 }
 

@@ -8,6 +8,7 @@ use serde_json::Value;
 
 use crate::decision::{Decision, Policy};
 use crate::error::{Error, Result};
+use crate::transport::{Method, Request, Transport, base_url, snippet};
 
 /// Settings of an [`HttpPolicy`]. Every field has a default that works with a
 /// local vLLM/SGLang/llama.cpp server except `base_url` and `model`.
@@ -63,18 +64,12 @@ impl HttpConfig {
 pub struct HttpPolicy {
     config: HttpConfig,
     url: String,
-    api_key: Option<String>,
     prompt: Prompt,
-    agent: ureq::Agent,
+    transport: Transport,
     /// The episode's seed (once an episode began) and the next step.
     episode_seed: Option<u64>,
     step: u64,
 }
-
-/// Answer bodies longer than this are cut off (a completion is a few KB).
-const MAX_BODY: u64 = 16 << 20;
-/// How much of an error body goes into an error message.
-const BODY_SNIPPET: usize = 300;
 
 impl HttpPolicy {
     /// A backend with the bundled EgoActing prompt; reads the API key from
@@ -86,21 +81,12 @@ impl HttpPolicy {
     /// A backend with a replacement prompt template.
     pub fn with_prompt(config: HttpConfig, prompt: Prompt) -> Result<Self> {
         let url = chat_url(&config.base_url)?;
-        let api_key = (config.api_key_env.as_deref())
-            .and_then(|k| std::env::var(k).ok())
-            .filter(|k| !k.is_empty());
-        let agent = ureq::Agent::config_builder()
-            .http_status_as_error(false)
-            .timeout_connect(Some(config.connect_timeout))
-            .max_redirects(0)
-            .build()
-            .new_agent();
+        let transport = Transport::new(&config);
         Ok(Self {
             config,
             url,
-            api_key,
             prompt,
-            agent,
+            transport,
             episode_seed: None,
             step: 0,
         })
@@ -109,7 +95,7 @@ impl HttpPolicy {
     /// Replaces the API key (or removes it with `None`).
     #[must_use]
     pub fn with_api_key(mut self, key: Option<String>) -> Self {
-        self.api_key = key;
+        self.transport.set_api_key(key);
         self
     }
 
@@ -121,124 +107,6 @@ impl HttpPolicy {
     /// The configuration.
     pub fn config(&self) -> &HttpConfig {
         &self.config
-    }
-
-    /// Sends one body, retrying connection errors and 5xx answers with
-    /// exponential backoff inside the decision's time budget. Returns the
-    /// answer's body text and the attempts made.
-    fn send(&self, body: &[u8], deadline: Instant) -> Result<(String, u32)> {
-        let mut backoff = self.config.backoff;
-        let mut attempts = 0;
-        loop {
-            let Some(remaining) = deadline
-                .checked_duration_since(Instant::now())
-                .filter(|d| !d.is_zero())
-            else {
-                return Err(self.timeout(attempts));
-            };
-            attempts += 1;
-            let retry_left = attempts <= self.config.retries;
-            let mut req = (self
-                .agent
-                .post(&self.url)
-                .config()
-                .timeout_global(Some(remaining))
-                .build())
-            .header("Content-Type", "application/json")
-            .header("Accept", "application/json");
-            if let Some(key) = &self.api_key {
-                req = req.header("Authorization", &format!("Bearer {key}"));
-            }
-            let mut asked_wait = None;
-            let failure = match req.send(body) {
-                Ok(mut resp) => {
-                    let status = resp.status().as_u16();
-                    asked_wait = retry_after(&resp);
-                    match resp.body_mut().with_config().limit(MAX_BODY).read_to_vec() {
-                        // A well-formed answer is never retried: say what came back.
-                        Ok(bytes) if (200..300).contains(&status) => {
-                            return match String::from_utf8(bytes) {
-                                Ok(text) => Ok((text, attempts)),
-                                Err(e) => Err(Error::BadResponse {
-                                    url: self.url.clone(),
-                                    message: format!(
-                                        "HTTP {status} answer is not UTF-8 (invalid byte at offset {})",
-                                        e.utf8_error().valid_up_to()
-                                    ),
-                                }),
-                            };
-                        }
-                        Err(ureq::Error::BodyExceedsLimit(limit)) => {
-                            return Err(Error::BadResponse {
-                                url: self.url.clone(),
-                                message: format!(
-                                    "HTTP {status} answer is longer than the limit of {limit} bytes"
-                                ),
-                            });
-                        }
-                        Ok(bytes) => {
-                            let text = String::from_utf8_lossy(&bytes);
-                            let err = Error::Status {
-                                url: self.url.clone(),
-                                status,
-                                body: snippet(&text),
-                                attempts,
-                            };
-                            // 429 and 5xx are the server's state, worth another try.
-                            if (status < 500 && status != 429) || !retry_left {
-                                return Err(err);
-                            }
-                            err
-                        }
-                        Err(e) => self.transport(e, attempts)?,
-                    }
-                }
-                Err(e) => self.transport(e, attempts)?,
-            };
-            if !retry_left {
-                return Err(failure);
-            }
-            // A server that says when to come back (`Retry-After`) is waited for that
-            // long, and not at all when that is past the decision's budget.
-            let wait = asked_wait.map_or(backoff, |w| w.max(backoff));
-            let left = deadline.saturating_duration_since(Instant::now());
-            if wait >= left {
-                return Err(failure);
-            }
-            std::thread::sleep(wait);
-            backoff = backoff.saturating_mul(2);
-        }
-    }
-
-    /// Classifies a transport error: a timeout of the whole budget ends the
-    /// decision (`Err`), anything else is a connection error worth retrying (`Ok`).
-    fn transport(&self, e: ureq::Error, attempts: u32) -> Result<Error> {
-        match e {
-            ureq::Error::Timeout(ureq::Timeout::Connect) => Ok(Error::Connect {
-                url: self.url.clone(),
-                attempts,
-                message: "connection timed out".into(),
-            }),
-            ureq::Error::Timeout(_) => Err(self.timeout(attempts)),
-            ureq::Error::BadUri(m) => Err(Error::Config(format!("bad URL {}: {m}", self.url))),
-            ureq::Error::TlsRequired | ureq::Error::Tls(_) => Err(Error::Config(format!(
-                "{} needs TLS: build ego-policy with the `tls` feature",
-                self.url
-            ))),
-            other => Ok(Error::Connect {
-                url: self.url.clone(),
-                attempts,
-                message: other.to_string(),
-            }),
-        }
-    }
-
-    fn timeout(&self, attempts: u32) -> Error {
-        Error::Timeout {
-            url: self.url.clone(),
-            after: self.config.timeout,
-            attempts,
-        }
     }
 }
 
@@ -269,7 +137,14 @@ impl Policy for HttpPolicy {
             .to_json()?;
         let build = start.elapsed();
         let sent = Instant::now();
-        let (text, attempts) = self.send(&body, sent + self.config.timeout)?;
+        let request = Request {
+            method: Method::Post,
+            url: &self.url,
+            content_type: "application/json",
+            headers: &[],
+            body: &body,
+        };
+        let (_, text, attempts) = self.transport.send(&request, sent + self.config.timeout)?;
         let model_time = sent.elapsed();
         let (model, raw) = completion_text(&text, &self.url, &self.config.model)?;
         Ok(Decision::from_text(model, raw, build, model_time, attempts))
@@ -278,30 +153,12 @@ impl Policy for HttpPolicy {
 
 /// `…/v1` → `…/v1/chat/completions`; a URL already ending in `/chat/completions` stays.
 fn chat_url(base: &str) -> Result<String> {
-    let base = base.trim().trim_end_matches('/');
-    if !(base.starts_with("http://") || base.starts_with("https://")) {
-        return Err(Error::Config(format!(
-            "endpoint must start with http:// or https://: {base:?}"
-        )));
-    }
-    if base.starts_with("https://") && !cfg!(feature = "tls") {
-        return Err(Error::Config(format!(
-            "{base} needs TLS: build ego-policy with the `tls` feature"
-        )));
-    }
+    let base = base_url(base)?;
     Ok(if base.ends_with("/chat/completions") {
-        base.to_owned()
+        base
     } else {
         format!("{base}/chat/completions")
     })
-}
-
-fn snippet(text: &str) -> String {
-    let t = text.trim();
-    match t.char_indices().nth(BODY_SNIPPET) {
-        Some((i, _)) => format!("{}…", &t[..i]),
-        None => t.to_owned(),
-    }
 }
 
 /// The reported model and the text of the first choice of a chat completion.
@@ -360,13 +217,6 @@ fn completion_text(body: &str, url: &str, fallback_model: &str) -> Result<(Strin
         });
     }
     Ok((model, text))
-}
-
-/// A `Retry-After` of whole seconds (the HTTP-date form is not read), at most an hour.
-fn retry_after(resp: &ureq::http::Response<ureq::Body>) -> Option<Duration> {
-    let v = resp.headers().get("retry-after")?.to_str().ok()?;
-    let s: u64 = v.trim().parse().ok()?;
-    Some(Duration::from_secs(s.min(3600)))
 }
 
 #[cfg(test)]
@@ -432,6 +282,7 @@ mod tests {
 
     #[test]
     fn snippet_cuts_on_char_boundaries() {
+        use crate::transport::BODY_SNIPPET;
         let long = "é".repeat(1000);
         assert_eq!(snippet(&long).chars().count(), BODY_SNIPPET + 1);
     }

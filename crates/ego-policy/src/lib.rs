@@ -24,8 +24,11 @@ mod decision;
 mod error;
 mod fixed;
 mod http;
+mod session;
+mod transport;
 
-pub use self::decision::{Decision, Policy, ScriptedPolicy, Timings};
+pub use self::decision::{CameraImage, Decision, FrameStep, Policy, ScriptedPolicy, Timings};
 pub use self::error::{Error, Result};
 pub use self::fixed::{ConstantPolicy, SharedPolicy};
 pub use self::http::{HttpConfig, HttpPolicy};
+pub use self::session::SessionPolicy;

@@ -2,12 +2,13 @@
 //! plan → execute, until `Stop and no action`, a terminal NLA, a stop, or the
 //! step limit. Every step is recorded.
 
+use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
 use ego_action::Action;
 use ego_context::{EpisodeMemory, ImageOptions, Sample};
-use ego_policy::{Decision, Policy};
+use ego_policy::{CameraImage, Decision, FrameStep, Policy};
 use serde::{Deserialize, Serialize};
 
 use crate::budget::Truncation;
@@ -149,7 +150,23 @@ enum Request {
     /// A new episode with its seed.
     Begin(u64),
     /// The next decision.
-    Decide(Sample),
+    Decide(Input),
+}
+
+/// What a decision is made from: the sample, or (for a policy keeping the episode
+/// itself) the newest frame.
+enum Input {
+    Sample(Sample),
+    Frame(FrameStep),
+}
+
+/// One episode's state in the agent: the memory samples are built from, or, for a
+/// frame-driven policy, the count of frames and the actions since the last one.
+struct EpisodeState {
+    memory: EpisodeMemory,
+    instruction: Arc<str>,
+    frames: u64,
+    executed: Option<String>,
 }
 
 /// A policy on its own thread, so a decision that hangs can be abandoned.
@@ -168,8 +185,12 @@ impl PolicyWorker {
             for request in rx {
                 match request {
                     Request::Begin(seed) => policy.begin_episode(seed),
-                    Request::Decide(sample) => {
-                        if tx.send(policy.decide(&sample)).is_err() {
+                    Request::Decide(input) => {
+                        let decision = match &input {
+                            Input::Sample(sample) => policy.decide(sample),
+                            Input::Frame(step) => policy.decide_frame(step),
+                        };
+                        if tx.send(decision).is_err() {
                             return;
                         }
                     }
@@ -185,13 +206,13 @@ impl PolicyWorker {
 
     fn decide(
         &mut self,
-        sample: Sample,
+        input: Input,
         timeout: Duration,
     ) -> std::result::Result<Decision, StopCause> {
         if self.busy {
             return Err(StopCause::PolicyTimeout);
         }
-        if self.requests.send(Request::Decide(sample)).is_err() {
+        if self.requests.send(Request::Decide(input)).is_err() {
             return Err(StopCause::PolicyError("the policy thread ended".into()));
         }
         match self.answers.recv_timeout(timeout) {
@@ -214,6 +235,8 @@ pub struct Agent {
     executor: Executor,
     worker: PolicyWorker,
     images: ImageOptions,
+    /// The policy decides from frames ([`Policy::wants_frames`]): no samples are built.
+    frames: bool,
 }
 
 fn ms(d: Duration) -> f64 {
@@ -233,11 +256,13 @@ impl Agent {
                 max: 100_000.0,
             });
         }
+        let frames = policy.wants_frames();
         Ok(Agent {
             config,
             executor: Executor::new(config.executor)?,
             worker: PolicyWorker::start(policy),
             images: ImageOptions::default(),
+            frames,
         })
     }
 
@@ -271,12 +296,17 @@ impl Agent {
         // A worker that is gone shows at the first decision, as a policy error.
         let _ = self.worker.requests.send(Request::Begin(seed));
         let watchdog = self.executor.watchdog(io.body.stop_handle());
-        let mut memory = EpisodeMemory::with_options(instruction, self.images.clone());
+        let mut episode = EpisodeState {
+            memory: EpisodeMemory::with_options(instruction, self.images.clone()),
+            instruction: instruction.into(),
+            frames: 0,
+            executed: None,
+        };
         let mut steps = Vec::new();
         let mut end = StopCause::StepLimit;
         let mut by_policy = false;
         for step in 0..self.config.max_steps {
-            match self.step(step, &mut memory, io, &watchdog) {
+            match self.step(step, &mut episode, io, &watchdog) {
                 Ok((record, outcome)) => {
                     on_step(&record);
                     steps.push(record);
@@ -328,13 +358,56 @@ impl Agent {
         }
     }
 
+    /// What the policy decides from: the sample of the memory with the new frame, or the
+    /// frame itself for a policy that keeps the episode.
+    fn input(
+        &self,
+        episode: &mut EpisodeState,
+        t: f64,
+        image: Arc<image::RgbImage>,
+        jpeg: Option<Arc<[u8]>>,
+    ) -> std::result::Result<Input, ego_context::Error> {
+        if self.frames {
+            let image = match jpeg {
+                Some(jpeg) => CameraImage::Jpeg(jpeg),
+                None => CameraImage::Pixels(image),
+            };
+            let step = FrameStep {
+                instruction: Arc::clone(&episode.instruction),
+                index: episode.frames,
+                t,
+                image,
+                executed: episode.executed.take(),
+            };
+            episode.frames += 1;
+            return Ok(Input::Frame(step));
+        }
+        episode.memory.push_frame(t, image)?;
+        Ok(Input::Sample(episode.memory.sample()?))
+    }
+
+    /// Records the actions executed after the newest frame.
+    fn remember(
+        &self,
+        episode: &mut EpisodeState,
+        executed: &[Action],
+    ) -> std::result::Result<(), ego_context::Error> {
+        if self.frames {
+            episode.executed = Some(ego_action::print(executed));
+            return Ok(());
+        }
+        episode.memory.record_actions(executed)?;
+        // Keeps the episode's memory at one small JPEG per old frame.
+        episode.memory.compact().map(drop)
+    }
+
     /// One step. `Ok((record, Some(end)))` ends the episode normally; `Err`
     /// carries the partial record and the cause to stop with.
     #[allow(clippy::type_complexity)] // private: the step's two ways out
     fn step(
         &mut self,
         step: u32,
-        memory: &mut EpisodeMemory,
+        episode: &mut EpisodeState,
         io: &mut AgentIo<'_>,
         watchdog: &Watchdog,
     ) -> std::result::Result<(StepRecord, Option<(StopCause, bool)>), (Box<StepRecord>, StopCause)>
@@ -376,17 +449,15 @@ impl Agent {
         }
 
         let t = Instant::now();
-        memory
-            .push_frame(frame.t, frame.image)
+        let input = self
+            .input(episode, frame.t, frame.image, frame.jpeg)
             .map_err(|e| fault(&rec, &e))?;
-        let sample = memory.sample().map_err(|e| fault(&rec, &e))?;
         rec.timings.context_ms = ms(t.elapsed());
 
         let t = Instant::now();
-        let decision = self.worker.decide(
-            sample,
-            Duration::from_secs_f64(self.config.decide_timeout_s),
-        );
+        let decision = self
+            .worker
+            .decide(input, Duration::from_secs_f64(self.config.decide_timeout_s));
         rec.timings.decide_ms = ms(t.elapsed());
         let decision = decision.map_err(|cause| (Box::new(rec.clone()), cause))?;
         rec.raw.clone_from(&decision.raw);
@@ -411,11 +482,8 @@ impl Agent {
             .map_err(|e| fault(&rec, &e))?;
         rec.actions = report.executed.iter().map(ToString::to_string).collect();
         rec.truncated = report.truncation;
-        memory
-            .record_actions(&report.executed)
+        self.remember(episode, &report.executed)
             .map_err(|e| fault(&rec, &e))?;
-        // Keeps the episode's memory at one small JPEG per old frame.
-        memory.compact().map_err(|e| fault(&rec, &e))?;
         rec.timings.plan_ms = report.plan_ms;
         rec.timings.execute_ms = ms(t.elapsed()) - report.plan_ms;
         rec.segments = report.planned;
@@ -488,6 +556,67 @@ mod tests {
         );
         assert_eq!(seen, record.steps.len());
         (record, body)
+    }
+
+    /// A policy that keeps its episode itself: it records the frames it is handed.
+    struct FramePolicy {
+        seen: Arc<Mutex<Vec<FrameStep>>>,
+        answers: Vec<&'static str>,
+    }
+
+    impl Policy for FramePolicy {
+        fn model(&self) -> &'static str {
+            "frames"
+        }
+        fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
+            panic!("a frame policy is never handed a sample");
+        }
+        fn wants_frames(&self) -> bool {
+            true
+        }
+        fn decide_frame(&mut self, step: &FrameStep) -> ego_policy::Result<Decision> {
+            let mut seen = self.seen.lock().unwrap();
+            let text = self.answers[seen.len()];
+            seen.push(step.clone());
+            Ok(Decision::from_text(
+                "frames",
+                text,
+                Duration::ZERO,
+                Duration::ZERO,
+                1,
+            ))
+        }
+    }
+
+    #[test]
+    fn a_frame_policy_gets_each_frame_and_the_actions_executed_since_the_last() {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let policy = FramePolicy {
+            seen: Arc::clone(&seen),
+            answers: vec![
+                "Move forward 0.5 m",
+                "Turn left 30 degrees; Look down 10 degrees",
+                "Say hi to the man",
+            ],
+        };
+        let (r, _) = run_with(Box::new(policy), AgentConfig::default(), 0.0);
+        assert_eq!(r.end, StopCause::TerminalAction);
+        let seen = seen.lock().unwrap();
+        assert_eq!(seen.len(), 3);
+        assert_eq!(seen.iter().map(|s| s.index).collect::<Vec<_>>(), [0, 1, 2]);
+        assert_eq!(seen[0].executed, None);
+        assert_eq!(
+            seen[1].executed.as_deref(),
+            Some("Move forward 0.50 meters")
+        );
+        assert_eq!(
+            seen[2].executed.as_deref(),
+            Some("Turn left 30.0 degrees; Look down 10.0 degrees")
+        );
+        assert_eq!(&*seen[0].instruction, "Approach the man and say hi");
+        assert!(seen.windows(2).all(|w| w[0].t <= w[1].t));
+        // The test camera sends pixels, no JPEG: they are handed over as pixels.
+        assert!(matches!(seen[0].image, CameraImage::Pixels(_)));
     }
 
     #[test]

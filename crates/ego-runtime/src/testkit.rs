@@ -104,6 +104,7 @@ impl Camera for ClockCamera {
             id: self.next_id,
             t,
             image: Arc::new(RgbImage::new(64, 48)),
+            jpeg: None,
         })
     }
 }

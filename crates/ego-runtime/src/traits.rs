@@ -103,6 +103,9 @@ pub struct Frame {
     pub t: f64,
     /// The pixels.
     pub image: Arc<RgbImage>,
+    /// The JPEG the camera sent, when it sent one (`image` is its decoding): a
+    /// frame-driven policy passes it on untouched.
+    pub jpeg: Option<Arc<[u8]>>,
 }
 
 /// The head camera.

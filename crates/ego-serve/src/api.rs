@@ -45,6 +45,10 @@ pub(crate) fn router(state: Arc<AppState>) -> Router {
             "/v1/egoacting/sessions/{id}/steps",
             post(crate::session_api::step),
         )
+        .route(
+            "/v1/egoacting/sessions/{id}/frames",
+            post(crate::session_api::frame),
+        )
         .method_not_allowed_fallback(not_allowed)
         .with_state(state)
 }

@@ -8,6 +8,8 @@
 //!   text executed since the previous frame; absent on the first step) → 200 `{"step",
 //!   "frame", "text", "actions", "error"?, "usage", "vision": {"encoded", "cached"},
 //!   "timings"}`.
+//! - `POST /v1/egoacting/sessions/{id}/frames`: the same, recorded without a decision
+//!   (204): how a client reopening a lost session sends the frames before the newest.
 //! - `GET /v1/egoacting/sessions/{id}` → its state; `DELETE` ends it (204).
 //!
 //! The server builds the sample exactly as a robot's [`EpisodeMemory`] would (the same
@@ -155,7 +157,21 @@ pub(crate) async fn step(
     Path(id): Path<String>,
     request: Request,
 ) -> Response {
-    match run_step(&s, &id, request).await {
+    respond(run_step(&s, &id, request, true).await)
+}
+
+/// `POST …/{id}/frames`: a frame recorded without a decision (a client reopening a
+/// lost session sends the frames before the newest this way) → 204.
+pub(crate) async fn frame(
+    State(s): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    request: Request,
+) -> Response {
+    respond(run_step(&s, &id, request, false).await)
+}
+
+fn respond(r: Result<Response, ApiError>) -> Response {
+    match r {
         Ok(r) => r,
         Err(e) => {
             tracing::debug!(status = %e.status, message = %e.message, "step refused");
@@ -226,7 +242,8 @@ fn canonical(text: &str) -> Result<String, ApiError> {
 /// The memory after this step's frame, its sample as engine messages.
 struct Prepared {
     memory: EpisodeMemory,
-    messages: Vec<Message>,
+    /// `None` for a frame only recorded.
+    messages: Option<Vec<Message>>,
 }
 
 fn prepare(
@@ -234,6 +251,7 @@ fn prepare(
     frame: &[u8],
     h: &StepHeaders,
     max_pixels: u64,
+    decide: bool,
 ) -> Result<Prepared, ApiError> {
     let pixels = ego_context::decode_image(frame, max_pixels, "the step's frame").map_err(|e| {
         bad(format!(
@@ -254,9 +272,16 @@ fn prepare(
     }
     next.push_frame(h.time, pixels)
         .map_err(|e| bad(e.to_string()))?;
+    if !decide {
+        return Ok(Prepared {
+            memory: next,
+            messages: None,
+        });
+    }
     let sample = next.sample().map_err(|e| bad(e.to_string()))?;
     let messages =
         ego_qwen3vl::sample_messages(&sample, &Prompt::default(), &ImageOptions::default())
+            .map(Some)
             .map_err(ApiError::from_engine)?;
     Ok(Prepared {
         memory: next,
@@ -264,7 +289,12 @@ fn prepare(
     })
 }
 
-async fn run_step(s: &Arc<AppState>, id: &str, request: Request) -> Result<Response, ApiError> {
+async fn run_step(
+    s: &Arc<AppState>,
+    id: &str,
+    request: Request,
+    decide: bool,
+) -> Result<Response, ApiError> {
     let slot = find(s, id)?;
     let Ok(mut session) = slot.session.try_lock() else {
         return Err(ApiError::invalid(
@@ -289,15 +319,20 @@ async fn run_step(s: &Arc<AppState>, id: &str, request: Request) -> Result<Respo
     let memory = session.memory.clone();
     let max_pixels = s.config.prompt.max_image_pixels;
     let prepared =
-        tokio::task::spawn_blocking(move || prepare(&memory, &frame, &headers, max_pixels))
+        tokio::task::spawn_blocking(move || prepare(&memory, &frame, &headers, max_pixels, decide))
             .await
             .map_err(|e| ApiError::server(format!("preparing the step failed: {e}")))??;
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let Some(messages) = prepared.messages else {
+        session.memory = prepared.memory;
+        slot.touch();
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    };
     let options = ego_qwen3vl::GenerateOptions {
         seed: ego_rng::derive_seed(session.options.seed, "step", session.steps),
         ..session.options.clone()
     };
-    let g = generate(s, prepared.messages, options).await?;
+    let g = generate(s, messages, options).await?;
     let frame_index = prepared.memory.len() - 1;
     session.memory = prepared.memory;
     session.steps += 1;

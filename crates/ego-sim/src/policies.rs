@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 
 use ego_context::Sample;
 use ego_policy::{
-    ConstantPolicy, Decision, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SharedPolicy,
+    ConstantPolicy, Decision, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SessionPolicy,
+    SharedPolicy,
 };
 
 use crate::error::{Error, Result};
@@ -32,6 +33,8 @@ pub enum PolicySpec {
     Replay(PathBuf),
     /// An OpenAI-compatible server.
     Http(HttpConfig),
+    /// EgoActing sessions on `egoactor serve`: one frame up per step.
+    Session(HttpConfig),
     /// One in-process policy loaded once and shared by every episode (the
     /// native Qwen3-VL engine); episodes then run one at a time.
     Shared(SharedPolicy),
@@ -47,6 +50,7 @@ impl PolicySpec {
             PolicySpec::Forward => "forward".into(),
             PolicySpec::Replay(p) => format!("replay:{}", p.display()),
             PolicySpec::Http(c) => format!("http:{}", c.model),
+            PolicySpec::Session(c) => format!("session:{}", c.model),
             PolicySpec::Shared(p) => p.model().to_string(),
         }
     }
@@ -54,7 +58,7 @@ impl PolicySpec {
     /// Whether two runs can differ (and are worth repeating).
     pub fn is_stochastic(&self) -> bool {
         match self {
-            PolicySpec::Random | PolicySpec::Http(_) => true,
+            PolicySpec::Random | PolicySpec::Http(_) | PolicySpec::Session(_) => true,
             PolicySpec::Shared(p) => p.is_stochastic(),
             _ => false,
         }
@@ -97,6 +101,7 @@ impl PolicySpec {
             }),
             PolicySpec::Replay(path) => Box::new(ScriptedPolicy::from_file(path)?),
             PolicySpec::Http(config) => Box::new(HttpPolicy::new(config.clone())?),
+            PolicySpec::Session(config) => Box::new(SessionPolicy::new(config.clone())?),
             PolicySpec::Shared(p) => Box::new(p.clone()),
         })
     }

@@ -231,6 +231,7 @@ impl Camera for SimCamera {
             id: self.next_id,
             t,
             image: Arc::new(image),
+            jpeg: None,
         };
         self.next_id += 1;
         if self.keep {

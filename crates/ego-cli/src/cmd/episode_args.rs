@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context;
-use ego_policy::{ConstantPolicy, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SharedPolicy};
+use ego_policy::{
+    ConstantPolicy, HttpConfig, HttpPolicy, Policy, ScriptedPolicy, SessionPolicy, SharedPolicy,
+};
 use ego_qwen3vl::{GenerateOptions, NativePolicy};
 use ego_runtime::{AgentConfig, DecisionBudget, MotionMode};
 use ego_sim::{NoiseMode, PolicySpec};
@@ -17,8 +19,9 @@ use super::bounds::in_range;
 pub struct PolicyArgs {
     /// oracle, stop, random, forward (always "Move forward 5.00 meters"),
     /// replay:FILE (one decision per line), http (an OpenAI-compatible
-    /// server: --endpoint and --model), or native (Qwen3-VL in this process:
-    /// --model-dir, optionally --lora).
+    /// server: --endpoint and --model), session (EgoActing sessions on
+    /// `egoactor serve`, one frame up per step: --endpoint and --model), or
+    /// native (Qwen3-VL in this process: --model-dir, optionally --lora).
     #[arg(long)]
     pub policy: String,
     /// Base URL of the server for `--policy http`, e.g. `http://127.0.0.1:8000/v1`.
@@ -55,6 +58,7 @@ impl PolicyArgs {
     pub fn spec(&self) -> anyhow::Result<PolicySpec> {
         Ok(match self.policy.as_str() {
             "http" => PolicySpec::Http(self.http_config()?),
+            "session" => PolicySpec::Session(self.http_config()?),
             "native" => PolicySpec::Shared(self.native()?),
             other => PolicySpec::parse_simple(other)?,
         })
@@ -65,6 +69,8 @@ impl PolicyArgs {
     pub fn robot_policy(&self) -> anyhow::Result<Box<dyn Policy + Send>> {
         Ok(match self.policy.as_str() {
             "http" => Box::new(HttpPolicy::new(self.http_config()?)?),
+            // EgoActing sessions: the camera's JPEG goes up untouched, once.
+            "session" => Box::new(SessionPolicy::new(self.http_config()?)?),
             // The native engine in this process (a GPU build on the robot's computer).
             "native" => Box::new(self.native()?),
             "stop" => Box::new(ConstantPolicy::stop()),
@@ -73,7 +79,7 @@ impl PolicyArgs {
                     Box::new(ScriptedPolicy::from_file(Path::new(path))?)
                 }
                 _ => anyhow::bail!(
-                    "--policy {other} needs the simulator; on a robot use http, native, replay:FILE or stop"
+                    "--policy {other} needs the simulator; on a robot use http, session, native, replay:FILE or stop"
                 ),
             },
         })
@@ -83,11 +89,11 @@ impl PolicyArgs {
         let endpoint = self
             .endpoint
             .clone()
-            .context("--policy http needs --endpoint URL")?;
+            .context("--policy http and session need --endpoint URL")?;
         let model = self
             .model
             .clone()
-            .context("--policy http needs --model NAME")?;
+            .context("--policy http and session need --model NAME")?;
         let mut c = HttpConfig::new(endpoint, model);
         c.api_key_env.clone_from(&self.api_key_env);
         c.temperature = self.temperature;

@@ -30,10 +30,15 @@ impl Drop for Server {
 impl Server {
     /// Starts `egoactor serve` on a free port with `extra` options.
     pub fn start(extra: &[&str]) -> Server {
+        Server::start_on("127.0.0.1:0", extra)
+    }
+
+    /// Starts `egoactor serve` on `addr` with `extra` options.
+    pub fn start_on(addr: &str, extra: &[&str]) -> Server {
         let mut child = Command::new(env!("CARGO_BIN_EXE_egoactor"))
             .args(["serve", "--model-dir"])
             .arg(fixture())
-            .args(["--addr", "127.0.0.1:0"])
+            .args(["--addr", addr])
             .args(extra)
             .stdout(Stdio::piped())
             .spawn()

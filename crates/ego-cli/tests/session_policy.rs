@@ -1,0 +1,179 @@
+//! `--policy session` against a real `egoactor serve` (tiny fixture): the session
+//! client decides as the stateless HTTP client does from the same frames and actions,
+//! sends a camera's JPEG untouched, sends far fewer bytes, and reopens a session the
+//! server lost (a restart) with the frames the selection rule still needs.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
+
+use std::io::Cursor;
+use std::sync::Arc;
+
+use ego_context::{EpisodeMemory, Prompt};
+use ego_policy::{CameraImage, FrameStep, HttpConfig, HttpPolicy, Policy, SessionPolicy};
+
+mod support;
+use support::serve::Server;
+
+const INSTRUCTION: &str = "Walk to the red door and say hi";
+const EXECUTED: &[&str] = &[
+    "Move forward 0.30 meters",
+    "Turn left 15.0 degrees",
+    "",
+    "Move forward 0.25 meters; Look down 10.0 degrees",
+];
+
+fn pixels(k: u64) -> image::RgbImage {
+    image::RgbImage::from_fn(320, 240, |x, y| {
+        let k = k as u32;
+        image::Rgb([
+            ((x * 3 + k * 17) % 256) as u8,
+            ((y * 2 + k * 29) % 256) as u8,
+            (((x ^ y) + k * 7) % 256) as u8,
+        ])
+    })
+}
+
+fn jpeg(img: &image::RgbImage) -> Arc<[u8]> {
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Jpeg).unwrap();
+    out.into_inner().into()
+}
+
+/// A decision's text, or "(no text)" for an answer without any (the tiny random model
+/// writes some); every other failure fails the test.
+fn said(d: ego_policy::Result<ego_policy::Decision>) -> String {
+    match d {
+        Ok(d) => d.raw,
+        Err(ego_policy::Error::NoText { .. }) => "(no text)".into(),
+        Err(e) => panic!("{e}"),
+    }
+}
+
+fn config(server: &Server) -> HttpConfig {
+    HttpConfig {
+        temperature: 0.0,
+        max_tokens: 6,
+        api_key_env: None,
+        ..HttpConfig::new(server.url.clone(), "tiny")
+    }
+}
+
+/// One step of both clients from frame `k`: even frames are a simulator's pixels, odd
+/// ones a camera's JPEG (the stateless client then sees its decoding, as the agent's
+/// memory does). Returns (stateless text, session text, stateless body bytes).
+fn step_both(
+    k: u64,
+    memory: &mut EpisodeMemory,
+    http: &mut HttpPolicy,
+    session: &mut SessionPolicy,
+) -> (String, String, usize) {
+    let executed = (k > 0).then(|| EXECUTED[(k as usize - 1) % EXECUTED.len()].to_string());
+    let img = pixels(k);
+    let image = if k % 2 == 1 {
+        let bytes = jpeg(&img);
+        let decoded = image::load_from_memory(&bytes).unwrap().to_rgb8();
+        (CameraImage::Jpeg(bytes), decoded)
+    } else {
+        (CameraImage::Pixels(Arc::new(img.clone())), img)
+    };
+    let t = k as f64 * 1.5;
+    if let Some(e) = &executed {
+        memory.record_action_text(e.clone()).unwrap();
+    }
+    memory.push_frame(t, image.1).unwrap();
+    let sample = memory.sample().unwrap();
+    let body = Prompt::default()
+        .render_openai(
+            &sample,
+            &ego_context::ImageOptions::default(),
+            &ego_context::ChatOptions::new("tiny"),
+        )
+        .unwrap()
+        .to_json()
+        .unwrap()
+        .len();
+    let stateless = said(http.decide(&sample));
+    let step = FrameStep {
+        instruction: INSTRUCTION.into(),
+        index: k,
+        t,
+        image: image.0,
+        executed,
+    };
+    let stateful = said(session.decide_frame(&step));
+    (stateless, stateful, body)
+}
+
+#[test]
+fn the_session_policy_decides_as_the_http_policy_over_15_steps() {
+    let server = Server::start(&[]);
+    let mut http = HttpPolicy::new(config(&server)).unwrap();
+    let mut session = SessionPolicy::new(config(&server)).unwrap();
+    http.begin_episode(3);
+    session.begin_episode(3);
+    assert!(session.wants_frames() && !http.wants_frames());
+    let mut memory = EpisodeMemory::new(INSTRUCTION);
+    let mut stateless_bytes = 0;
+    let mut before = 0;
+    for k in 0..15 {
+        let (a, b, body) = step_both(k, &mut memory, &mut http, &mut session);
+        assert_eq!(a, b, "step {k}");
+        stateless_bytes += body;
+        eprintln!(
+            "step {k}: stateless {body} bytes, session {} bytes",
+            session.bytes_sent() - before
+        );
+        before = session.bytes_sent();
+    }
+    eprintln!(
+        "15 steps: stateless {stateless_bytes} bytes, session {} bytes",
+        session.bytes_sent()
+    );
+    assert!(session.bytes_sent() * 2 < stateless_bytes as u64);
+    let id = session.session_id().unwrap().to_string();
+    drop(session);
+    // Dropping the policy closed its session on the server.
+    let (status, _, _) = server.raw(
+        format!("GET /v1/egoacting/sessions/{id} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+            .as_bytes(),
+    );
+    assert_eq!(status, 404);
+}
+
+#[test]
+fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    let first = Server::start_on(&addr, &[]);
+    let mut http = HttpPolicy::new(config(&first)).unwrap();
+    let mut session = SessionPolicy::new(config(&first)).unwrap();
+    session.begin_episode(1);
+    let mut memory = EpisodeMemory::new(INSTRUCTION);
+    for k in 0..8 {
+        let (a, b, _) = step_both(k, &mut memory, &mut http, &mut session);
+        assert_eq!(a, b, "step {k}");
+    }
+    let lost = session.session_id().unwrap().to_string();
+    drop(first);
+    let second = Server::start_on(&addr, &[]);
+    for k in 8..12 {
+        let (a, b, _) = step_both(k, &mut memory, &mut http, &mut session);
+        assert_eq!(a, b, "step {k}, after the restart");
+    }
+    let id = session.session_id().unwrap().to_string();
+    assert_ne!(id, lost);
+    let (status, _, body) = second.raw(
+        format!("GET /v1/egoacting/sessions/{id} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+            .as_bytes(),
+    );
+    assert_eq!(status, 200, "{body}");
+    let state: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(state["frames"], 12, "{state}");
+    assert_eq!(
+        state["steps"], 4,
+        "only the decided steps count as steps: {state}"
+    );
+}

@@ -1,0 +1,304 @@
+//! The session backend: EgoActing sessions on `egoactor serve`
+//! (`/v1/egoacting/sessions`), so each step sends one camera frame instead of a
+//! 13-image sample.
+//!
+//! The session opens at the episode's first frame and closes when the next episode
+//! begins or the policy is dropped. Each step posts the newest frame as the camera gave
+//! it (a JPEG untouched; a simulator's pixels as PNG, lossless, so the server sees the
+//! pixels a stateless client would) with its time and the actions executed since the
+//! previous frame. Timeouts and retries are the HTTP policy's ([`HttpConfig`]). A
+//! session the server no longer knows (404 after a restart, 410 after it expired) is
+//! reopened with the frames the selection rule can still show, and the step is sent
+//! once more.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use percent_encoding::{NON_ALPHANUMERIC, utf8_percent_encode};
+use serde_json::{Value, json};
+
+use crate::decision::{CameraImage, Decision, FrameStep, Policy};
+use crate::error::{Error, Result};
+use crate::http::HttpConfig;
+use crate::transport::{Method, Request, Transport, base_url, snippet};
+
+/// A frame kept for reopening a lost session.
+#[derive(Debug, Clone)]
+struct Kept {
+    body: Arc<[u8]>,
+    content_type: &'static str,
+    t: f64,
+    executed: Option<String>,
+}
+
+/// A [`Policy`] that keeps its episode on the server: see the module documentation.
+#[derive(Debug)]
+pub struct SessionPolicy {
+    config: HttpConfig,
+    sessions_url: String,
+    transport: Transport,
+    session: Option<String>,
+    episode_seed: Option<u64>,
+    /// Every frame of the episode the selection rule may still show (`None`: one it
+    /// never can again).
+    kept: Vec<Option<Kept>>,
+    bytes_sent: u64,
+}
+
+impl SessionPolicy {
+    /// A session client of the server at `config.base_url` (such as
+    /// `http://127.0.0.1:8000/v1`).
+    pub fn new(config: HttpConfig) -> Result<SessionPolicy> {
+        let base = base_url(&config.base_url)?;
+        let base = base.strip_suffix("/chat/completions").unwrap_or(&base);
+        let transport = Transport::new(&config);
+        Ok(SessionPolicy {
+            sessions_url: format!("{base}/egoacting/sessions"),
+            config,
+            transport,
+            session: None,
+            episode_seed: None,
+            kept: Vec::new(),
+            bytes_sent: 0,
+        })
+    }
+
+    /// Request bytes sent so far (bodies and the step headers), for measurements.
+    pub fn bytes_sent(&self) -> u64 {
+        self.bytes_sent
+    }
+
+    /// The open session's id.
+    pub fn session_id(&self) -> Option<&str> {
+        self.session.as_deref()
+    }
+
+    fn open(&mut self, instruction: &str, deadline: Instant) -> Result<String> {
+        let mut options = json!({
+            "temperature": self.config.temperature,
+            "max_tokens": self.config.max_tokens,
+        });
+        if let Some(seed) = self.episode_seed {
+            options["seed"] = json!(seed);
+        }
+        let body = json!({
+            "instruction": instruction,
+            "model": self.config.model,
+            "options": options,
+        })
+        .to_string();
+        let req = Request {
+            method: Method::Post,
+            url: &self.sessions_url,
+            content_type: "application/json",
+            headers: &[],
+            body: body.as_bytes(),
+        };
+        self.bytes_sent += body.len() as u64;
+        let (_, text, _) = self.transport.send(&req, deadline)?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| self.bad(&text, &e.to_string()))?;
+        let id = v
+            .get("id")
+            .and_then(Value::as_str)
+            .filter(|id| !id.is_empty() && id.len() <= 256)
+            .ok_or_else(|| self.bad(&text, "no session `id`"))?
+            .to_string();
+        self.session = Some(id.clone());
+        Ok(id)
+    }
+
+    fn bad(&self, body: &str, what: &str) -> Error {
+        Error::BadResponse {
+            url: self.sessions_url.clone(),
+            message: format!("{what}; body starts {:?}", snippet(body)),
+        }
+    }
+
+    /// Posts one frame to `…/{id}/{route}` (`steps` decides, `frames` only records).
+    fn post_frame(
+        &mut self,
+        id: &str,
+        route: &str,
+        frame: &Kept,
+        deadline: Instant,
+    ) -> Result<(String, u32)> {
+        let url = format!("{}/{id}/{route}", self.sessions_url);
+        let mut headers = vec![("X-Frame-Time", format!("{}", frame.t))];
+        if let Some(e) = &frame.executed {
+            headers.push((
+                "X-Executed-Actions",
+                utf8_percent_encode(e, NON_ALPHANUMERIC).to_string(),
+            ));
+        }
+        self.bytes_sent += frame.body.len() as u64
+            + headers
+                .iter()
+                .map(|(k, v)| k.len() + v.len() + 4)
+                .sum::<usize>() as u64;
+        let req = Request {
+            method: Method::Post,
+            url: &url,
+            content_type: frame.content_type,
+            headers: &headers,
+            body: &frame.body,
+        };
+        let (_, text, attempts) = self.transport.send(&req, deadline)?;
+        Ok((text, attempts))
+    }
+
+    /// Reopens a lost session and sends it the frames before the newest one.
+    fn reopen(&mut self, instruction: &str, deadline: Instant) -> Result<String> {
+        tracing::warn!("the server lost session; reopening it with the kept frames");
+        let id = self.open(instruction, deadline)?;
+        let before: Vec<Kept> = self.kept[..self.kept.len().saturating_sub(1)]
+            .iter()
+            .flatten()
+            .cloned()
+            .collect();
+        for frame in &before {
+            self.post_frame(&id, "frames", frame, deadline)?;
+        }
+        Ok(id)
+    }
+
+    /// Forgets the frames no later sample can show (between frame 0 and the history
+    /// pool's second pick, which only moves forward).
+    fn forget_unpickable(&mut self) {
+        let n = self.kept.len();
+        let pool = n.saturating_sub(ego_context::RECENT_LEN);
+        if pool > ego_context::HISTORY_LEN {
+            let second = ego_context::select_frames(n).history[1];
+            for k in &mut self.kept[1..second] {
+                *k = None;
+            }
+        }
+    }
+
+    fn close(&mut self) {
+        if let Some(id) = self.session.take() {
+            let url = format!("{}/{id}", self.sessions_url);
+            let req = Request {
+                method: Method::Delete,
+                url: &url,
+                content_type: "",
+                headers: &[],
+                body: &[],
+            };
+            // Best effort: an unclosed session expires on the server by itself.
+            if let Err(e) = self
+                .transport
+                .send(&req, Instant::now() + Duration::from_secs(2))
+            {
+                tracing::debug!("cannot close session {id}: {e}");
+            }
+        }
+        self.kept.clear();
+    }
+}
+
+impl Drop for SessionPolicy {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// The frame as it goes up: a JPEG as it came, pixels as a fast PNG.
+fn frame_body(image: &CameraImage) -> Result<(Arc<[u8]>, &'static str)> {
+    match image {
+        CameraImage::Jpeg(bytes) => Ok((Arc::clone(bytes), "image/jpeg")),
+        CameraImage::Pixels(px) => {
+            let mut out = Vec::new();
+            let encoder = image::codecs::png::PngEncoder::new_with_quality(
+                &mut out,
+                image::codecs::png::CompressionType::Fast,
+                image::codecs::png::FilterType::Sub,
+            );
+            image::ImageEncoder::write_image(
+                encoder,
+                px.as_raw(),
+                px.width(),
+                px.height(),
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(|e| Error::Config(format!("cannot encode the frame as PNG: {e}")))?;
+            Ok((out.into(), "image/png"))
+        }
+    }
+}
+
+impl Policy for SessionPolicy {
+    fn model(&self) -> &str {
+        &self.config.model
+    }
+
+    /// The next frame opens a new session whose steps derive their seeds from `seed`.
+    fn begin_episode(&mut self, seed: u64) {
+        self.close();
+        self.episode_seed = Some(seed);
+    }
+
+    fn wants_frames(&self) -> bool {
+        true
+    }
+
+    fn decide(&mut self, _sample: &ego_context::Sample) -> Result<Decision> {
+        Err(Error::Config(
+            "the session policy decides from frames: run it through the agent".into(),
+        ))
+    }
+
+    fn decide_frame(&mut self, step: &FrameStep) -> Result<Decision> {
+        let start = Instant::now();
+        let deadline = start + self.config.timeout;
+        if step.index == 0 {
+            self.close();
+        }
+        let (body, content_type) = frame_body(&step.image)?;
+        let frame = Kept {
+            body,
+            content_type,
+            t: step.t,
+            executed: step.executed.clone(),
+        };
+        self.kept.push(Some(frame.clone()));
+        self.forget_unpickable();
+        let build = start.elapsed();
+        let sent = Instant::now();
+        let id = match self.session.clone() {
+            Some(id) => id,
+            None if self.kept.len() == 1 => self.open(&step.instruction, deadline)?,
+            None => self.reopen(&step.instruction, deadline)?,
+        };
+        let (text, attempts) = match self.post_frame(&id, "steps", &frame, deadline) {
+            Err(Error::Status {
+                status: 404 | 410, ..
+            }) => {
+                self.session = None;
+                let id = self.reopen(&step.instruction, deadline)?;
+                self.post_frame(&id, "steps", &frame, deadline)?
+            }
+            other => other?,
+        };
+        let model_time = sent.elapsed();
+        let v: Value = serde_json::from_str(&text).map_err(|e| self.bad(&text, &e.to_string()))?;
+        let raw = v
+            .get("text")
+            .and_then(Value::as_str)
+            .ok_or_else(|| self.bad(&text, "no `text`"))?
+            .to_string();
+        // As the HTTP policy: an answer without text is an error, not an empty decision.
+        if raw.trim().is_empty() {
+            return Err(Error::NoText {
+                url: self.sessions_url.clone(),
+                detail: format!("`text` is empty (usage {})", v["usage"]),
+            });
+        }
+        Ok(Decision::from_text(
+            self.config.model.clone(),
+            raw,
+            build,
+            model_time,
+            attempts,
+        ))
+    }
+}
