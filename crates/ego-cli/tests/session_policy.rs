@@ -177,3 +177,48 @@ fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
         "only the decided steps count as steps: {state}"
     );
 }
+
+#[test]
+fn act_decides_one_sample_through_a_session_and_closes_it() {
+    // One session at most: a second `act` finds room only if the first closed its own.
+    let server = Server::start(&["--max-sessions", "1"]);
+    let dir = tempfile::tempdir().unwrap();
+    for k in 0..5u64 {
+        pixels(k)
+            .save(dir.path().join(format!("f{k}.png")))
+            .unwrap();
+    }
+    let sample = serde_json::json!({
+        "instruction": INSTRUCTION,
+        "history": [{"image": "f0.png", "t": 0.0}, {"image": "f1.png", "t": 1.5}],
+        "recent": [
+            {"image": "f2.png", "t": 3.0, "actions": "Move forward 0.30 meters"},
+            {"image": "f3.png", "t": 4.5, "actions": "Turn left 15.0 degrees"},
+            {"image": "f4.png", "t": 6.0, "actions": null},
+        ],
+    });
+    let path = dir.path().join("sample.json");
+    std::fs::write(&path, sample.to_string()).unwrap();
+    for _ in 0..2 {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_egoactor"))
+            .args([
+                "act",
+                "--session",
+                "--json",
+                "--temperature",
+                "0",
+                "--sample",
+            ])
+            .arg(&path)
+            .args(["--endpoint", &server.url, "--model", "tiny"])
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        // 0 when the tiny model's text parses, 2 when it does not (the decision is printed
+        // either way); 3 would be a transport failure or a refusal.
+        assert!(matches!(o.status.code(), Some(0 | 2)), "{stderr}");
+        let decision: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+        assert_eq!(decision["model"], "tiny", "{decision}");
+    }
+}

@@ -174,6 +174,36 @@ impl SessionPolicy {
         }
     }
 
+    /// The decision in a step's answer.
+    fn decision(
+        &self,
+        text: &str,
+        build: Duration,
+        model_time: Duration,
+        attempts: u32,
+    ) -> Result<Decision> {
+        let v: Value = serde_json::from_str(text).map_err(|e| self.bad(text, &e.to_string()))?;
+        let raw = v
+            .get("text")
+            .and_then(Value::as_str)
+            .ok_or_else(|| self.bad(text, "no `text`"))?
+            .to_string();
+        // As the HTTP policy: an answer without text is an error, not an empty decision.
+        if raw.trim().is_empty() {
+            return Err(Error::NoText {
+                url: self.sessions_url.clone(),
+                detail: format!("`text` is empty (usage {})", v["usage"]),
+            });
+        }
+        Ok(Decision::from_text(
+            self.config.model.clone(),
+            raw,
+            build,
+            model_time,
+            attempts,
+        ))
+    }
+
     fn close(&mut self) {
         if let Some(id) = self.session.take() {
             let url = format!("{}/{id}", self.sessions_url);
@@ -241,10 +271,48 @@ impl Policy for SessionPolicy {
         true
     }
 
-    fn decide(&mut self, _sample: &ego_context::Sample) -> Result<Decision> {
-        Err(Error::Config(
-            "the session policy decides from frames: run it through the agent".into(),
-        ))
+    /// One decision from a whole sample (`egoactor act --session`): a fresh session gets
+    /// the sample's frames in order (history, then recent with their actions), each as
+    /// the JPEG of its slot, and decides at the last. The server re-encodes them once.
+    fn decide(&mut self, sample: &ego_context::Sample) -> Result<Decision> {
+        let start = Instant::now();
+        let deadline = start + self.config.timeout;
+        let images = sample.prepare_images(&self.config.images)?;
+        self.close();
+        let jpeg = |e: &ego_context::EncodedImage| -> Arc<[u8]> { e.jpeg().into() };
+        let mut frames: Vec<Kept> = (sample.history.iter().zip(&images.history))
+            .map(|(h, img)| Kept {
+                body: jpeg(img),
+                content_type: "image/jpeg",
+                t: h.t,
+                executed: None,
+            })
+            .collect();
+        for (i, (r, img)) in sample.recent.iter().zip(&images.recent).enumerate() {
+            let executed = match i {
+                0 => None,
+                _ => Some(sample.recent[i - 1].actions.clone().unwrap_or_default()),
+            };
+            frames.push(Kept {
+                body: jpeg(img),
+                content_type: "image/jpeg",
+                t: r.t,
+                executed,
+            });
+        }
+        let last = frames
+            .pop()
+            .ok_or_else(|| Error::Config("the sample has no recent frame".into()))?;
+        let build = start.elapsed();
+        let sent = Instant::now();
+        let id = self.open(&sample.instruction, deadline)?;
+        for frame in &frames {
+            self.post_frame(&id, "frames", frame, deadline)?;
+        }
+        let (text, attempts) = self.post_frame(&id, "steps", &last, deadline)?;
+        let decision = self.decision(&text, build, sent.elapsed(), attempts);
+        self.close();
+        decision
     }
 
     fn decide_frame(&mut self, step: &FrameStep) -> Result<Decision> {
@@ -279,26 +347,6 @@ impl Policy for SessionPolicy {
             }
             other => other?,
         };
-        let model_time = sent.elapsed();
-        let v: Value = serde_json::from_str(&text).map_err(|e| self.bad(&text, &e.to_string()))?;
-        let raw = v
-            .get("text")
-            .and_then(Value::as_str)
-            .ok_or_else(|| self.bad(&text, "no `text`"))?
-            .to_string();
-        // As the HTTP policy: an answer without text is an error, not an empty decision.
-        if raw.trim().is_empty() {
-            return Err(Error::NoText {
-                url: self.sessions_url.clone(),
-                detail: format!("`text` is empty (usage {})", v["usage"]),
-            });
-        }
-        Ok(Decision::from_text(
-            self.config.model.clone(),
-            raw,
-            build,
-            model_time,
-            attempts,
-        ))
+        self.decision(&text, build, sent.elapsed(), attempts)
     }
 }

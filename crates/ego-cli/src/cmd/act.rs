@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use ego_context::{ImageOptions, Prompt, Sample};
-use ego_policy::{HttpConfig, HttpPolicy, Policy};
+use ego_policy::{HttpConfig, HttpPolicy, Policy, SessionPolicy};
 
 use crate::ExitError;
 
@@ -31,8 +31,13 @@ pub struct Args {
     #[arg(long)]
     json: bool,
     /// Prompt template replacing the bundled EgoActing one (minijinja).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "session")]
     template: Option<PathBuf>,
+    /// Decide through an EgoActing session on `egoactor serve` instead: a fresh session
+    /// gets the sample's frames one by one and decides at the last (the server's own
+    /// prompt; the server re-encodes each frame once).
+    #[arg(long)]
+    session: bool,
     /// Environment variable holding the API key (sent as a Bearer token when set).
     #[arg(long, value_name = "VAR", default_value = "OPENAI_API_KEY")]
     api_key_env: String,
@@ -81,7 +86,11 @@ impl Args {
             },
             ..HttpConfig::new(self.endpoint, self.model)
         };
-        let mut policy = HttpPolicy::with_prompt(config, prompt)?;
+        let mut policy: Box<dyn Policy> = if self.session {
+            Box::new(SessionPolicy::new(config)?)
+        } else {
+            Box::new(HttpPolicy::with_prompt(config, prompt)?)
+        };
         let decision = policy.decide(&sample).map_err(|e| match e {
             ego_policy::Error::Context(e) => anyhow::Error::new(e),
             e => ExitError {
