@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 use crate::config::ServeConfig;
 use crate::error::ApiError;
 use crate::stream::event_stream;
-use crate::worker::{Event, Queue, Rejected};
+use crate::worker::{Event, Queue};
 
 /// What every handler shares.
 pub(crate) struct AppState {
@@ -247,18 +247,7 @@ async fn answer(s: &Arc<AppState>, request: Request) -> Result<Response, ApiErro
     .await
     .map_err(|e| ApiError::server(format!("reading the images failed: {e}")))?
     .map_err(ApiError::from_engine)?;
-    let mut events = s.queue.submit(messages, options).map_err(|r| match r {
-        Rejected::Full {
-            retry_after_s,
-            queued,
-        } => ApiError::busy(
-            retry_after_s,
-            format!(
-                "{queued} requests are queued, the most the server holds (its --max-queue); retry after {retry_after_s} s"
-            ),
-        ),
-        Rejected::Stopped => ApiError::server("the engine has stopped"),
-    })?;
+    let mut events = s.queue.submit(messages, options).map_err(ApiError::from)?;
     match events.recv().await {
         Some(Event::Started) => {}
         Some(Event::Refused(e) | Event::Done(Err(e))) => return Err(ApiError::from_engine(e)),

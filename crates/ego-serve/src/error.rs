@@ -5,6 +5,8 @@ use axum::response::{IntoResponse, Response};
 use ego_qwen3vl::{Error as EngineError, Limit};
 use serde_json::json;
 
+use crate::worker::Rejected;
+
 /// A refused or failed request, as the client will see it.
 #[derive(Debug)]
 pub(crate) struct ApiError {
@@ -99,6 +101,24 @@ impl ApiError {
     /// The event a stream sends when it fails after it opened.
     pub(crate) fn event(&self) -> serde_json::Value {
         json!({"error": {"message": self.message, "type": self.kind, "param": null, "code": self.code}})
+    }
+}
+
+impl From<Rejected> for ApiError {
+    /// A job the queue did not take: 503 with `Retry-After` when it is full.
+    fn from(r: Rejected) -> ApiError {
+        match r {
+            Rejected::Full {
+                retry_after_s,
+                queued,
+            } => ApiError::busy(
+                retry_after_s,
+                format!(
+                    "{queued} requests are queued, the most the server holds (its --max-queue); retry after {retry_after_s} s"
+                ),
+            ),
+            Rejected::Stopped => ApiError::server("the engine has stopped"),
+        }
     }
 }
 

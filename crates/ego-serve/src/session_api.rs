@@ -32,7 +32,7 @@ use serde_json::{Value, json};
 use crate::api::{AppState, Sampling, read_body, sampling, usage};
 use crate::error::ApiError;
 use crate::sessions::{Lookup, Session, Slot};
-use crate::worker::{Event, Rejected};
+use crate::worker::Event;
 
 #[derive(serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -349,15 +349,7 @@ async fn generate(
     messages: Vec<Message>,
     options: ego_qwen3vl::GenerateOptions,
 ) -> Result<Generation, ApiError> {
-    let mut events = s.queue.submit(messages, options).map_err(|r| match r {
-        Rejected::Full { retry_after_s, queued } => ApiError::busy(
-            retry_after_s,
-            format!(
-                "{queued} requests are queued, the most the server holds (its --max-queue); retry after {retry_after_s} s"
-            ),
-        ),
-        Rejected::Stopped => ApiError::server("the engine has stopped"),
-    })?;
+    let mut events = s.queue.submit(messages, options).map_err(ApiError::from)?;
     loop {
         match events.recv().await {
             Some(Event::Started | Event::Piece(_)) => {}
