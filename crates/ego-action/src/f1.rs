@@ -2,15 +2,34 @@
 
 use std::collections::HashMap;
 
-/// The lowercase tokens of a text: every character that is not a letter or
-/// digit becomes a space, then the text splits on white space.
+/// The lowercase tokens of a text: the whole text lowercased (so a final `Σ` becomes
+/// `ς`, as Python's `str.lower`), every character that is not a letter or digit turned
+/// into a space, then split on white space.
 pub fn tokens(text: &str) -> Vec<String> {
     let cleaned: String = text
+        .to_lowercase()
         .chars()
-        .flat_map(char::to_lowercase)
-        .map(|c| if c.is_alphanumeric() { c } else { ' ' })
+        .map(|c| if is_letter_or_digit(c) { c } else { ' ' })
         .collect();
     cleaned.split_whitespace().map(str::to_string).collect()
+}
+
+/// A letter or digit as Python's `str.isalnum` decides: general category L* or N*.
+/// (`char::is_alphanumeric` also counts combining vowel signs and circled letters,
+/// which carry the Alphabetic property but are marks and symbols.)
+pub fn is_letter_or_digit(c: char) -> bool {
+    use unicode_general_category::{GeneralCategory as G, get_general_category};
+    matches!(
+        get_general_category(c),
+        G::UppercaseLetter
+            | G::LowercaseLetter
+            | G::TitlecaseLetter
+            | G::ModifierLetter
+            | G::OtherLetter
+            | G::DecimalNumber
+            | G::LetterNumber
+            | G::OtherNumber
+    )
 }
 
 /// Unigram F1 of a predicted text against a reference: multiset overlap,

@@ -33,7 +33,7 @@ mod parse;
 pub use self::action::{Action, Interaction, Manipulation, Route, STOP_TEXT, Speech, print};
 pub use self::aggregate::{MotionDelta, Thresholds, aggregate};
 pub use self::error::{Error, ParseError, ParseErrorKind, Result};
-pub use self::f1::{tokens, unigram_f1};
+pub use self::f1::{is_letter_or_digit, tokens, unigram_f1};
 pub use self::keywords::{KeywordTable, PresetKeyword, SpeechKeyword};
 pub use self::motion::{Axis, Motion, MotionKind};
 pub use self::normalize::escape_controls;

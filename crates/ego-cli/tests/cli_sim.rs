@@ -209,3 +209,38 @@ fn a_bad_scene_file_names_the_file_and_field() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.json") && err.contains("colour"), "{err}");
 }
+
+#[test]
+fn geodesic_prints_the_any_angle_distance_and_its_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("door.json");
+    std::fs::write(
+        &scene,
+        r#"{"version": 1, "floor": {"min": [0, 0], "max": [8, 6]},
+            "walls": [{"from": [4, 0], "to": [4, 6], "openings": [{"offset": 2.5, "width": 1.0}]}]}"#,
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_egoactor"))
+            .args(["sim", "geodesic", "--scene"])
+            .arg(&scene)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--from", "1,3", "--to", "7,3"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d: f64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap();
+    assert!((d - 6.0).abs() < 0.01, "straight through the doorway: {d}");
+    let o = run(&["--from", "1,0.8", "--to", "7,0.8", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["distance"].as_f64().unwrap() > 7.0, "{v}");
+    assert!((v["euclidean"].as_f64().unwrap() - 6.0).abs() < 1e-9);
+    let path = v["path"].as_array().unwrap();
+    assert!(path.len() >= 3, "turns at the jamb: {v}");
+    assert_eq!(path[0], serde_json::json!([1.0, 0.8]));
+    // A point that is not one: exit 1, naming the option.
+    let o = run(&["--from", "1,1", "--to", "nope"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--to"));
+}

@@ -27,7 +27,9 @@ pub use self::metrics::{
     threshold_key,
 };
 pub use self::plot::success_plot;
-pub use self::report::{REPORT_VERSION, Report, SuiteReport};
+pub use self::report::{
+    GEODESIC_DEFINITION, REPORT_VERSION, Report, SuiteReport, VIEW_SIMILARITY_DEFINITION,
+};
 pub use self::runner::{
     BenchConfig, EpisodeResult, generate, parse_suites, run_all, run_episode, run_episode_with,
     write_steps,

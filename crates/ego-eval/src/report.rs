@@ -4,6 +4,7 @@
 //!
 //! ```json
 //! {"version": 1, "policy": "oracle", "seed": 0, "episodes": 20, "runs": 3, "noise": "off",
+//!  "geodesic": "any-angle shortest path …", "view_similarity": "SSIM … skimage…",
 //!  "suites": {"hri-single": {"runs": [RunMetrics, ...], "mean": RunMetrics}, ...}}
 //! ```
 //!
@@ -52,9 +53,27 @@ pub struct Report {
     pub runs: usize,
     /// Actuation noise (`off` or `paper`).
     pub noise: String,
+    /// How the distance to goal behind every `success_at` is measured.
+    #[serde(default)]
+    pub geodesic: String,
+    /// What `view_similarity` is, exactly, with the scikit-image call that reproduces it.
+    #[serde(default)]
+    pub view_similarity: String,
     /// Per suite.
     pub suites: BTreeMap<String, SuiteReport>,
 }
+
+/// `report.json`'s `geodesic`: the distance to goal's definition.
+pub const GEODESIC_DEFINITION: &str = "any-angle shortest path on the navigable floor (Theta* over the 0.05 m \
+    occupancy grid, pulled tight between the exact end points; free cells have the body's 0.25 m clearance, \
+    crouching allowed); `egoactor sim geodesic` prints it for two points";
+
+/// `report.json`'s `view_similarity`: the final view similarity's definition.
+pub const VIEW_SIMILARITY_DEFINITION: &str = "SSIM (Wang et al. 2004) of the last frame and the reference frame \
+    rendered at the goal pose, on Rec. 601 luma (0.299 R + 0.587 G + 0.114 B, 0..255): 11x11 Gaussian window, \
+    sigma 1.5, K1 0.01, K2 0.03, L 255, population covariances, mean over the valid region; equal to \
+    skimage.metrics.structural_similarity(a, b, gaussian_weights=True, sigma=1.5, use_sample_covariance=False, \
+    data_range=255) on the two luma arrays";
 
 impl Report {
     /// Builds the report from every episode result.
@@ -91,6 +110,8 @@ impl Report {
             episodes,
             runs,
             noise: noise.into(),
+            geodesic: GEODESIC_DEFINITION.into(),
+            view_similarity: VIEW_SIMILARITY_DEFINITION.into(),
             suites,
         }
     }
@@ -125,6 +146,8 @@ impl Report {
              and geodesic distance to the goal < d. Percentages.\n",
             self.seed, self.episodes, self.runs, self.noise
         );
+        let _ = writeln!(md, "- Distance to goal: {}.", self.geodesic);
+        let _ = writeln!(md, "- View similarity: {}.\n", self.view_similarity);
         let pct = |v: f64| format!("{:.1}", v * 100.0);
         let _ = writeln!(md, "## Summary (mean of runs)\n");
         let _ = writeln!(

@@ -1,5 +1,6 @@
 //! The navigable occupancy grid: clearance per cell for a standing and a
-//! crouched body, A* paths, and the geodesic distance the metrics use.
+//! crouched body, A* paths (the oracle's), and the any-angle geodesic distance the
+//! metrics use (`geodesic`).
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -7,6 +8,8 @@ use std::collections::BinaryHeap;
 use crate::body::BodyConfig;
 use crate::collide::Obstacles;
 use crate::scene::Scene;
+
+mod geodesic;
 
 /// Cell size of the grid, m.
 pub const GRID_RESOLUTION: f64 = 0.05;
@@ -284,17 +287,12 @@ impl NavGrid {
         Some((pts, cost[g]))
     }
 
-    /// Geodesic distance on the navigable floor (crouching allowed, body
-    /// radius, no margin) between two points; points off the navigable floor
-    /// are snapped to the nearest navigable cell within 0.6 m and the snap
-    /// added. `None` when unreachable.
+    /// Geodesic distance on the navigable floor (crouching allowed, body radius, no
+    /// margin) between two points, at any angle ([`NavGrid::geodesic_path`]); points
+    /// off the navigable floor are snapped to the nearest navigable cell within 0.6 m
+    /// and the snap added. `None` when unreachable.
     pub fn geodesic_distance(&self, from: (f64, f64), to: (f64, f64)) -> Option<f64> {
-        let (pts, _) = self.path(from, to, &PathOptions::GEODESIC)?;
-        Some(
-            pts.windows(2)
-                .map(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1))
-                .sum(),
-        )
+        self.geodesic_path(from, to).map(|(_, d)| d)
     }
 
     /// Whether the straight segment between two points stays free (sampled

@@ -1,6 +1,7 @@
 //! `egoactor sim`: the CPU simulator from the command line.
 
 mod episodes;
+mod geodesic;
 mod render;
 mod replay;
 
@@ -9,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use ego_sim::{Episode, Pose, Scene, Suite, generate_episode};
 
-/// Render frames, replay actions, list generated episodes.
+/// Render frames, replay actions, list generated episodes, measure geodesic distances.
 #[derive(clap::Subcommand)]
 pub enum Args {
     /// Render the head camera's view at a pose to a PNG.
@@ -18,6 +19,8 @@ pub enum Args {
     Replay(replay::Args),
     /// Print generated episodes of a suite.
     Episodes(episodes::Args),
+    /// Print the geodesic distance between two points (the benchmark's distance to goal).
+    Geodesic(geodesic::Args),
 }
 
 impl Args {
@@ -26,6 +29,7 @@ impl Args {
             Args::Render(a) => a.run(),
             Args::Replay(a) => a.run(),
             Args::Episodes(a) => a.run(),
+            Args::Geodesic(a) => a.run(),
         }
     }
 }
