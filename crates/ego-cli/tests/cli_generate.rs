@@ -68,6 +68,11 @@ fn generate_json_has_the_reference_greedy_tokens() {
     assert_eq!(base["tokens"], r["greedy_base"]);
     assert_eq!(base["prompt_tokens"], 450);
     assert_eq!(base["image_tokens"], serde_json::json!([80, 300]));
+    // The preprocessing, checkable without the model: 320x240 -> 320x256, 640x480 stays.
+    assert_eq!(
+        base["grid_thw"],
+        serde_json::json!([[1, 16, 20], [1, 30, 40]])
+    );
     assert_eq!(base["first_token_top"].as_array().unwrap().len(), 5);
     assert!(base["timings"]["prefill_ms"].as_f64().unwrap() > 0.0);
     let lora = generate(Some(&data().join("tiny-lora")));

@@ -121,6 +121,8 @@ pub struct Generation {
     pub prompt_tokens: usize,
     /// `<|image_pad|>` tokens per image.
     pub image_tokens: Vec<usize>,
+    /// `[t, h, w]` patches per image, as transformers' `image_grid_thw`.
+    pub grid_thw: Vec<[usize; 3]>,
     /// The five largest first-step logits, `[id, logit]`.
     pub first_token_top: Vec<(u32, f32)>,
     /// Why it ended.
@@ -577,6 +579,7 @@ impl Engine {
             tokens,
             text,
             prompt_tokens: prompt.input_ids.len(),
+            grid_thw: prompt.grids.clone(),
             image_tokens: prompt
                 .grids
                 .iter()

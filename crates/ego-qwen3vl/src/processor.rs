@@ -85,10 +85,12 @@ impl ImageProcessor {
                 [0.268_629_54, 0.261_302_6, 0.275_777_1],
                 "image_std",
             )?,
-            min_pixels: size.shortest_edge.or(pp.min_pixels).unwrap_or(56 * 56),
-            max_pixels: size
-                .longest_edge
-                .or(pp.max_pixels)
+            // As transformers' processor: top-level `min_pixels`/`max_pixels` override
+            // `size`'s `shortest_edge`/`longest_edge` (its backward compatibility).
+            min_pixels: pp.min_pixels.or(size.shortest_edge).unwrap_or(56 * 56),
+            max_pixels: pp
+                .max_pixels
+                .or(size.longest_edge)
                 .unwrap_or(28 * 28 * 1280),
             rescale: pp.rescale_factor.unwrap_or(1.0 / 255.0),
             do_resize: pp.do_resize.unwrap_or(true),
@@ -286,57 +288,88 @@ fn clip8(v: i64) -> u8 {
     (v >> PRECISION_BITS).clamp(0, 255) as u8
 }
 
-/// Resizes as `PIL.Image.resize(size, Image.BICUBIC)` does: horizontal pass, then vertical,
-/// each rounded to 8 bits.
+/// One horizontal pass: rows `rows` of `src` (`w0` pixels wide) to `c.bounds.len()` wide.
+fn pass_horizontal(src: &[u8], w0: usize, rows: std::ops::Range<usize>, c: &Coeffs) -> Vec<u8> {
+    let w1 = c.bounds.len();
+    let mut out = vec![0u8; rows.len() * w1 * 3];
+    for (yy, y) in rows.enumerate() {
+        let line = &src[y * w0 * 3..(y + 1) * w0 * 3];
+        for xx in 0..w1 {
+            let (xmin, n) = c.bounds[xx];
+            let k = &c.k[xx * c.ksize..xx * c.ksize + n];
+            for ch in 0..3 {
+                let mut ss: i64 = 1 << (PRECISION_BITS - 1);
+                for (x, &kx) in k.iter().enumerate() {
+                    ss += i64::from(line[(x + xmin) * 3 + ch]) * i64::from(kx);
+                }
+                out[(yy * w1 + xx) * 3 + ch] = clip8(ss);
+            }
+        }
+    }
+    out
+}
+
+/// One vertical pass: `src` is `w` wide and holds source rows from `row0` on; the
+/// output has `c.bounds.len()` rows.
+fn pass_vertical(src: &[u8], w: usize, row0: usize, c: &Coeffs) -> Vec<u8> {
+    let h1 = c.bounds.len();
+    let mut out = vec![0u8; h1 * w * 3];
+    for yy in 0..h1 {
+        let (ymin, n) = c.bounds[yy];
+        let k = &c.k[yy * c.ksize..yy * c.ksize + n];
+        for xx in 0..w {
+            for ch in 0..3 {
+                let mut ss: i64 = 1 << (PRECISION_BITS - 1);
+                for (y, &ky) in k.iter().enumerate() {
+                    ss += i64::from(src[((y + ymin - row0) * w + xx) * 3 + ch]) * i64::from(ky);
+                }
+                out[(yy * w + xx) * 3 + ch] = clip8(ss);
+            }
+        }
+    }
+    out
+}
+
+/// Whether Pillow runs the vertical pass first: when the height shrinks by more than
+/// twice what the width shrinks (Pillow 13's rule; the two orders round differently).
+fn vertical_first(w0: usize, h0: usize, w1: usize, h1: usize) -> bool {
+    let dh = h0 as i64 - h1 as i64;
+    dh > 0 && dh > 2 * (w0 as i64 - w1 as i64)
+}
+
+/// Resizes as `PIL.Image.resize(size, Image.BICUBIC)` does: two passes, each rounded to 8
+/// bits, in Pillow's order (vertical first when the height shrinks by more than twice
+/// what the width does, horizontal first otherwise; a pass whose size does not change
+/// is skipped).
 pub fn resize_bicubic(img: &RgbImage, width: u32, height: u32) -> RgbImage {
     let (w0, h0) = (img.width() as usize, img.height() as usize);
     let (w1, h1) = (width as usize, height as usize);
     let src = img.as_raw();
     let vert = precompute(h0, h1);
-    // Rows the vertical pass reads.
-    let y_first = vert.bounds.first().map_or(0, |b| b.0);
-    let y_last = vert.bounds.last().map_or(h0, |b| b.0 + b.1);
-    let (tmp, tmp_w, row0) = if w1 == w0 {
-        (src.clone(), w0, 0)
-    } else {
-        let hc = precompute(w0, w1);
-        let rows = y_last - y_first;
-        let mut out = vec![0u8; rows * w1 * 3];
-        for yy in 0..rows {
-            let line = &src[(yy + y_first) * w0 * 3..(yy + y_first + 1) * w0 * 3];
-            for xx in 0..w1 {
-                let (xmin, n) = hc.bounds[xx];
-                let k = &hc.k[xx * hc.ksize..xx * hc.ksize + n];
-                for c in 0..3 {
-                    let mut ss: i64 = 1 << (PRECISION_BITS - 1);
-                    for (x, &kx) in k.iter().enumerate() {
-                        ss += i64::from(line[(x + xmin) * 3 + c]) * i64::from(kx);
-                    }
-                    out[(yy * w1 + xx) * 3 + c] = clip8(ss);
-                }
-            }
+    let out = if vertical_first(w0, h0, w1, h1) {
+        let tmp = pass_vertical(src, w0, 0, &vert);
+        if w1 == w0 {
+            tmp
+        } else {
+            pass_horizontal(&tmp, w0, 0..h1, &precompute(w0, w1))
         }
-        (out, w1, y_first)
-    };
-    let out = if h1 == h0 {
-        tmp
     } else {
-        let mut out = vec![0u8; h1 * tmp_w * 3];
-        for yy in 0..h1 {
-            let (ymin, n) = vert.bounds[yy];
-            let k = &vert.k[yy * vert.ksize..yy * vert.ksize + n];
-            for xx in 0..tmp_w {
-                for c in 0..3 {
-                    let mut ss: i64 = 1 << (PRECISION_BITS - 1);
-                    for (y, &ky) in k.iter().enumerate() {
-                        ss += i64::from(tmp[((y + ymin - row0) * tmp_w + xx) * 3 + c])
-                            * i64::from(ky);
-                    }
-                    out[(yy * tmp_w + xx) * 3 + c] = clip8(ss);
-                }
-            }
+        // The horizontal pass covers only the rows the vertical pass reads.
+        let y_first = vert.bounds.first().map_or(0, |b| b.0);
+        let y_last = vert.bounds.last().map_or(h0, |b| b.0 + b.1);
+        let (tmp, row0) = if w1 == w0 {
+            (src.clone(), 0)
+        } else {
+            (
+                pass_horizontal(src, w0, y_first..y_last, &precompute(w0, w1)),
+                y_first,
+            )
+        };
+        if h1 == h0 {
+            tmp
+        } else {
+            pass_vertical(&tmp, w1, row0, &vert)
         }
-        out
     };
     // The buffer has exactly width·height·3 bytes by construction.
     RgbImage::from_raw(width, height, out).unwrap_or_else(|| RgbImage::new(width, height))
@@ -578,6 +611,32 @@ mod tests {
         assert_eq!(p.tokens_for_grid([1, 30, 40]), 300);
         // 208 / 32 = 6.5 rounds to 6.
         assert_eq!(p.smart_resize(208, 640).unwrap().0, 192);
+    }
+
+    #[test]
+    fn top_level_pixel_limits_win_over_size_as_in_transformers() {
+        let cfg = Config::from_json(include_str!("../tests/data/tiny/config.json")).unwrap();
+        let with = |extra: serde_json::Value| {
+            let mut v =
+                serde_json::json!({"size": {"shortest_edge": 65536, "longest_edge": 16_777_216}});
+            v.as_object_mut()
+                .unwrap()
+                .extend(extra.as_object().unwrap().clone());
+            let pp: PreprocessorConfig = serde_json::from_value(v).unwrap();
+            ImageProcessor::new(&pp, &cfg.vision_config).unwrap()
+        };
+        // `size` alone: 640x480 stays, grid [1, 30, 40].
+        assert_eq!(
+            with(serde_json::json!({})).smart_resize(480, 640).unwrap(),
+            (480, 640)
+        );
+        // `max_pixels` beside it wins: 384x512, grid [1, 24, 32].
+        let p = with(serde_json::json!({"max_pixels": 196_608}));
+        assert_eq!(p.smart_resize(480, 640).unwrap(), (384, 512));
+        // And `min_pixels` likewise: 320x240 grows past 300,000 pixels.
+        let p = with(serde_json::json!({"min_pixels": 300_000}));
+        let (h, w) = p.smart_resize(240, 320).unwrap();
+        assert!(h * w >= 300_000, "{h}x{w}");
     }
 
     #[test]

@@ -564,3 +564,32 @@ fn encoded_frames_answer_as_decoded_ones_and_hit_the_cache_by_their_bytes() {
     );
     assert_eq!(b.prompt_tokens, a.prompt_tokens);
 }
+
+/// Pillow 13's bicubic resize, both pass orders (`tests/data/make_resize_fixture.py`):
+/// byte for byte.
+#[test]
+fn resizing_matches_pillow_in_either_pass_order() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/resize");
+    let input = image::open(dir.join("input.png")).unwrap().to_rgb8();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        let Some((w, h)) = name.split_once('x') else {
+            continue;
+        };
+        let (w, h): (u32, u32) = (w.parse().unwrap(), h.parse().unwrap());
+        let want = image::open(&path).unwrap().to_rgb8();
+        let got = ego_qwen3vl::resize_bicubic(&input, w, h);
+        let worst = got
+            .as_raw()
+            .iter()
+            .zip(want.as_raw())
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap();
+        assert_eq!(worst, 0, "{name}: off by up to {worst} grey levels");
+        checked += 1;
+    }
+    assert_eq!(checked, 8);
+}

@@ -9,7 +9,7 @@ use ego_qwen3vl::{Device, Engine, GenerateOptions, LoadOptions, Message};
 
 /// Loads a Hugging Face Qwen3-VL checkpoint (and a PEFT low-rank adapter) and answers one
 /// chat request or EgoActing sample in-process; prints the text, or with `--json`
-/// `{"tokens", "text", "prompt_tokens", "image_tokens", "first_token_top", "finish_reason",
+/// `{"tokens", "text", "prompt_tokens", "image_tokens", "grid_thw", "first_token_top", "finish_reason",
 /// "timings"}`.
 #[derive(clap::Args)]
 pub struct Args {
