@@ -54,7 +54,8 @@ pub use self::pose::{
     motion_between, parse_trajectory, read_trajectory,
 };
 pub use self::poses::{
-    Annotations, INTERVAL_RANGE, KITTI_FPS_RANGE, PosesConfig, build_poses, decisions,
+    Annotations, DEFAULT_GAP_DIVISOR, INTERVAL_RANGE, KITTI_FPS_RANGE, PosesConfig, build_poses,
+    decisions, split_at_gaps,
 };
 pub use self::sim::{SimConfig, build_sim, sim_units};
 pub use self::vlnce::{VlnceConfig, build_vlnce};

@@ -57,6 +57,36 @@ pub struct PosesConfig {
     pub kitti_fps: f64,
     /// Thresholds (the paper's 5 degrees, 0.1 m).
     pub thresholds: Thresholds,
+    /// Longest step between two poses that is not a tracking gap, seconds; `None`:
+    /// the interval over [`DEFAULT_GAP_DIVISOR`]. The trajectory is split at longer ones
+    /// and no interval across one is labelled.
+    pub max_gap: Option<f64>,
+}
+
+/// `--max-gap`'s default is `--interval` divided by this: a fifth (0.3 s at 1.5 s), so
+/// a gap can never hide inside one decision's interval.
+pub const DEFAULT_GAP_DIVISOR: f64 = 5.0;
+
+/// The runs of poses between tracking gaps (steps longer than `max_gap`), as index
+/// ranges; and the gaps as (time before, time after).
+pub fn split_at_gaps(
+    poses: &[CameraPose],
+    max_gap: f64,
+) -> (Vec<std::ops::Range<usize>>, Vec<(f64, f64)>) {
+    let mut runs = Vec::new();
+    let mut gaps = Vec::new();
+    let mut start = 0;
+    for i in 1..poses.len() {
+        if poses[i].t - poses[i - 1].t > max_gap {
+            runs.push(start..i);
+            gaps.push((poses[i - 1].t, poses[i].t));
+            start = i;
+        }
+    }
+    if start < poses.len() {
+        runs.push(start..poses.len());
+    }
+    (runs, gaps)
 }
 
 impl PosesConfig {
@@ -71,6 +101,7 @@ impl PosesConfig {
             format: None,
             kitti_fps: 10.0,
             thresholds: Thresholds::default(),
+            max_gap: None,
         }
     }
 }
@@ -82,7 +113,18 @@ pub fn decisions(
     frame: MotionFrame,
     thresholds: &Thresholds,
 ) -> (Vec<usize>, Vec<String>, usize) {
-    let down = mean_down(poses);
+    decisions_with_down(poses, interval, frame, thresholds, mean_down(poses))
+}
+
+/// [`decisions`] with the world's "down" given (a run between tracking gaps uses the
+/// whole video's).
+fn decisions_with_down(
+    poses: &[CameraPose],
+    interval: f64,
+    frame: MotionFrame,
+    thresholds: &Thresholds,
+    down: crate::pose::Vec3,
+) -> (Vec<usize>, Vec<String>, usize) {
     let t0 = poses.first().map_or(0.0, |p| p.t);
     let mut frames = vec![0];
     let mut actions = Vec::new();
@@ -177,14 +219,79 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
             ),
         ));
     }
-    let (frames, actions, still) =
-        decisions(&poses, config.interval, config.frame, &config.thresholds);
+    let max_gap = config
+        .max_gap
+        .unwrap_or(config.interval / DEFAULT_GAP_DIVISOR);
+    let (runs, gaps) = split_at_gaps(&poses, max_gap);
+    for (before, after) in &gaps {
+        tracing::info!(
+            "{}: tracking gap of {:.2} s ({before} -> {after}); no interval across it is labelled",
+            config.trajectory.display(),
+            after - before
+        );
+        cx.skip("tracking_gap");
+    }
+    let t0 = poses[0].t;
+    let down = mean_down(&poses);
+    let last_run = runs.len() - 1;
+    for (r, run) in runs.iter().enumerate() {
+        let seg = Segment {
+            poses: &poses[run.clone()],
+            images: &images[run.clone()],
+            index: r,
+            ends_episode: r == last_run,
+            t0,
+            down,
+        };
+        segment_samples(config, &ann, &final_action, &seg, cx)?;
+    }
+    Ok(())
+}
+
+/// One run of poses between tracking gaps, and its images.
+struct Segment<'a> {
+    poses: &'a [CameraPose],
+    images: &'a [PathBuf],
+    /// Its place among the video's runs.
+    index: usize,
+    /// Whether it is the last run (its last frame's target is the final action).
+    ends_episode: bool,
+    /// The video's first pose time.
+    t0: f64,
+    /// The whole video's "down".
+    down: crate::pose::Vec3,
+}
+
+/// The samples of one run. A run before a gap ends without a label: its last frame's
+/// interval would span the gap, so that frame's sample is left out.
+fn segment_samples(
+    config: &PosesConfig,
+    ann: &Annotations,
+    final_action: &str,
+    seg: &Segment<'_>,
+    cx: &mut UnitContext<'_>,
+) -> Result<()> {
+    let (poses, images, t0) = (seg.poses, seg.images, seg.t0);
+    if poses.len() < 2 && !seg.ends_episode {
+        cx.skip("interval_across_gap");
+        return Ok(());
+    }
+    let (frames, actions, still) = decisions_with_down(
+        poses,
+        config.interval,
+        config.frame,
+        &config.thresholds,
+        seg.down,
+    );
     for _ in 0..still {
         cx.skip("still_interval");
     }
-    let t0 = poses[0].t;
     let (hh, rh) = (cx.options().history_height, cx.options().recent_height);
     for k in 0..frames.len() {
+        if k == frames.len() - 1 && !seg.ends_episode {
+            cx.skip("interval_across_gap");
+            break;
+        }
         let sel = select_frames(k + 1);
         let key = |j: usize| {
             images[frames[j]]
@@ -214,11 +321,14 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
             actions
                 .get(k)
                 .cloned()
-                .unwrap_or_else(|| final_action.clone()),
+                .unwrap_or_else(|| final_action.to_string()),
         );
         s.meta.insert("source".into(), "poses".into());
         s.meta.insert("video".into(), cx.unit().into());
         s.meta.insert("step".into(), k.into());
+        if seg.index > 0 || !seg.ends_episode {
+            s.meta.insert("segment".into(), seg.index.into());
+        }
         s.meta.insert(
             "frame".into(),
             images[frames[k]]
@@ -268,6 +378,7 @@ pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) ->
             "interval": config.interval,
             "frame": format!("{:?}", config.frame).to_lowercase(),
             "thresholds": config.thresholds,
+            "max_gap": config.max_gap.unwrap_or(config.interval / DEFAULT_GAP_DIVISOR),
         }),
         seed: None,
         shard_size: 1,

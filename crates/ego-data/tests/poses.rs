@@ -367,3 +367,228 @@ fn seconds_tum_stamps_stay_seconds_and_ambiguous_ones_are_refused() {
     );
     assert!(e.ends_with("t.tum:2"), "{e}");
 }
+
+/// A trajectory folder: TUM text, one 8x6 JPEG per pose, the fixture's annotations.
+fn recording(times_and_x: &[(f64, f64, f64)]) -> (tempfile::TempDir, PosesConfig) {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let mut text = String::new();
+    for (i, (t, x, yaw)) in times_and_x.iter().enumerate() {
+        // Camera axes as the fixture's: looking along +x; yaw about the vertical.
+        let (s, c) = ((yaw / 2.0).sin(), (yaw / 2.0).cos());
+        let _ = writeln!(text, "{t} {x} 0 0 0 {s} 0 {c}");
+        image::RgbImage::new(8, 6)
+            .save(frames.join(format!("{i:05}.jpg")))
+            .unwrap();
+    }
+    let traj = dir.path().join("walk.tum");
+    std::fs::write(&traj, text).unwrap();
+    let config = PosesConfig::new(traj, frames, data("poses/annotations.json"));
+    (dir, config)
+}
+
+#[test]
+fn tracking_gaps_split_the_trajectory_and_no_interval_spans_one() {
+    // One pose, a 2 s gap; 6 s walking at 10 Hz; a 3 s gap; 4 s walking; a 5 s gap;
+    // one last pose: gaps at the start, in the middle and at the end.
+    let mut poses = vec![(0.0, 0.0, 0.0)];
+    for k in 0..=60 {
+        poses.push((2.0 + f64::from(k) * 0.1, f64::from(k) * 0.02, 0.0));
+    }
+    for k in 0..=40 {
+        poses.push((11.0 + f64::from(k) * 0.1, 1.2 + f64::from(k) * 0.02, 0.0));
+    }
+    poses.push((20.0, 5.0, 0.0));
+    let (dir, config) = recording(&poses);
+    let out = dir.path().join("ds");
+    let m = build_poses(&out, &config, &NoProgress).unwrap();
+    assert_eq!(m.skipped.get("tracking_gap"), Some(&3), "{:?}", m.skipped);
+    // The lone first pose, and the last frame of each walking run, would be labelled
+    // across a gap: left out.
+    assert_eq!(
+        m.skipped.get("interval_across_gap"),
+        Some(&3),
+        "{:?}",
+        m.skipped
+    );
+    let samples: Vec<serde_json::Value> = shard(&out)
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let time_of = |frame: &str| poses[frame.trim_end_matches(".jpg").parse::<usize>().unwrap()].0;
+    for s in &samples {
+        let t = time_of(s["meta"]["frame"].as_str().unwrap());
+        let target = s["target"].as_str().unwrap();
+        // 0.2 m/s: a labelled interval of 1.5 s moves 0.30 m. One across the 3 s gap
+        // would have moved 1.2 + 0.3 m, one across the last gap 3 m.
+        if target.starts_with("Move forward") {
+            assert!(
+                target == "Move forward 0.30 meters" || target == "Move forward 0.20 meters",
+                "{t}: {target}"
+            );
+        }
+        assert!(
+            t.abs() > 1e-9 && (t - 8.0).abs() > 1e-9 && (t - 15.0).abs() > 1e-9,
+            "frame at {t}: {target}"
+        );
+    }
+    let last = samples.last().unwrap();
+    assert_eq!(last["target"], "Pick up the cup");
+    assert!((time_of(last["meta"]["frame"].as_str().unwrap()) - 20.0).abs() < 1e-9);
+    // Samples say which run they come from, and their history stays inside it.
+    assert!(samples.iter().all(|s| s["meta"]["segment"].is_u64()));
+    assert_eq!(m.params["max_gap"], 0.3);
+}
+
+/// A camera's y and z axes in the world, from a TUM quaternion (qx qy qz qw).
+fn axes(q: [f64; 4]) -> ([f64; 3], [f64; 3]) {
+    let [x, y, z, w] = q;
+    let ay = [
+        2.0 * (x * y - z * w),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z + x * w),
+    ];
+    let az = [
+        2.0 * (x * z + y * w),
+        2.0 * (y * z - x * w),
+        1.0 - 2.0 * (x * x + y * y),
+    ];
+    (ay, az)
+}
+
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// Degrees of turn in a label (left positive).
+fn label_yaw(text: &str) -> f64 {
+    ego_action::parse(text)
+        .unwrap()
+        .iter()
+        .map(|a| match a {
+            ego_action::Action::Motion(m) => match m.kind() {
+                ego_action::MotionKind::TurnLeft => m.magnitude(),
+                ego_action::MotionKind::TurnRight => -m.magnitude(),
+                _ => 0.0,
+            },
+            _ => 0.0,
+        })
+        .sum()
+}
+
+#[test]
+fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
+    // TUM RGB-D fr2_desk ground truth, 14-30 s (tests/data/tum_fr2_desk/README.md).
+    let text = std::fs::read_to_string(data("tum_fr2_desk/groundtruth_excerpt.txt")).unwrap();
+    let rows: Vec<[f64; 8]> = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            v.try_into().unwrap()
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    for i in 0..rows.len() {
+        image::RgbImage::new(8, 6)
+            .save(frames.join(format!("{i:05}.jpg")))
+            .unwrap();
+    }
+    let traj = dir.path().join("fr2_desk.tum");
+    std::fs::write(&traj, &text).unwrap();
+    let mut config = PosesConfig::new(traj, frames, data("poses/annotations.json"));
+    config.frame = MotionFrame::Gravity;
+    let out = dir.path().join("ds");
+    let m = build_poses(&out, &config, &NoProgress).unwrap();
+
+    // Gaps, counted here from the stamps: steps over a fifth of the 1.5 s interval.
+    let gaps: Vec<usize> = (1..rows.len())
+        .filter(|&i| rows[i][0] - rows[i - 1][0] > 0.3)
+        .collect();
+    assert_eq!(gaps.len(), 4, "the excerpt's tracking losses (README)");
+    assert_eq!(
+        m.skipped.get("tracking_gap"),
+        Some(&(gaps.len() as u64)),
+        "{:?}",
+        m.skipped
+    );
+    let samples: Vec<serde_json::Value> = shard(&out)
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let index = |s: &serde_json::Value| -> usize {
+        s["meta"]["frame"]
+            .as_str()
+            .unwrap()
+            .trim_end_matches(".jpg")
+            .parse()
+            .unwrap()
+    };
+    // Up, independently: minus the mean camera y axis over the excerpt.
+    let mut down = [0.0; 3];
+    for r in &rows {
+        let (y, _) = axes([r[4], r[5], r[6], r[7]]);
+        down = [down[0] + y[0], down[1] + y[1], down[2] + y[2]];
+    }
+    let n = dot3(down, down).sqrt();
+    let up = [-down[0] / n, -down[1] / n, -down[2] / n];
+    let heading = |i: usize| {
+        let (_, f) = axes([rows[i][4], rows[i][5], rows[i][6], rows[i][7]]);
+        let h = [
+            f[0] - up[0] * dot3(f, up),
+            f[1] - up[1] * dot3(f, up),
+            f[2] - up[2] * dot3(f, up),
+        ];
+        let l = dot3(h, h).sqrt();
+        [h[0] / l, h[1] / l, h[2] / l]
+    };
+    let mut diffs = Vec::new();
+    for pair in samples.windows(2) {
+        let (a, b) = (index(&pair[0]), index(&pair[1]));
+        if pair[0]["meta"]["segment"] != pair[1]["meta"]["segment"] {
+            continue;
+        }
+        // No labelled interval spans a gap.
+        assert!(
+            !gaps.iter().any(|&g| a < g && g <= b),
+            "{a}..{b} spans a gap"
+        );
+        let (ha, hb) = (heading(a), heading(b));
+        let truth = dot3(cross3(up, ha), hb).atan2(dot3(ha, hb)).to_degrees();
+        if truth.abs() >= 6.0 {
+            let got = label_yaw(pair[0]["target"].as_str().unwrap());
+            assert!(got.signum() == truth.signum(), "{a}..{b}: {got} vs {truth}");
+            diffs.push((got - truth).abs());
+        }
+    }
+    // The frame before each gap has no sample.
+    for &g in &gaps {
+        assert!(
+            samples.iter().all(|s| index(s) != g - 1),
+            "frame {} labelled across a gap",
+            g - 1
+        );
+    }
+    diffs.sort_by(f64::total_cmp);
+    eprintln!(
+        "{} samples, {:?} skipped; {} clear turns, |label - independent| median {:.2} deg, max {:.2} deg",
+        samples.len(),
+        m.skipped,
+        diffs.len(),
+        diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
+        diffs.last().copied().unwrap_or(0.0)
+    );
+    assert!(!diffs.is_empty());
+    assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+}

@@ -37,6 +37,11 @@ pub struct Args {
     /// Frame rate of a KITTI trajectory (it has no time stamps).
     #[arg(long, default_value_t = 10.0, value_parser = in_range(*KITTI_FPS_RANGE.start(), *KITTI_FPS_RANGE.end()))]
     kitti_fps: f64,
+    /// Longest step between two poses that is not a tracking gap, seconds (default: a
+    /// fifth of --interval). The trajectory is split at longer steps; no interval
+    /// across one is labelled, and the gaps are counted in the summary.
+    #[arg(long, value_parser = in_range(0.001, 3600.0))]
+    max_gap: Option<f64>,
 }
 
 impl Args {
@@ -45,6 +50,7 @@ impl Args {
         config.interval = self.interval;
         config.frame = self.motion_frame.parse()?;
         config.kitti_fps = self.kitti_fps;
+        config.max_gap = self.max_gap;
         let bar = Bar::new();
         let manifest = build_poses(&self.out, &config, &bar);
         bar.finish();
