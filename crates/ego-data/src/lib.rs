@@ -35,6 +35,7 @@ mod egotaskqa;
 mod error;
 mod export;
 mod files;
+mod frame_list;
 mod manifest;
 mod pose;
 mod poses;
@@ -46,6 +47,9 @@ pub use self::egotaskqa::{EgoTaskQaConfig, build_egotaskqa, clean_action_name};
 pub use self::error::{Error, Result};
 pub use self::export::{Balance, ExportFormat, ExportSummary, balance_copies, export};
 pub use self::files::write_atomic;
+pub use self::frame_list::{
+    DEFAULT_MAX_TIME_DIFF, Matched, TimedFrame, interpolate, match_frames, read_frame_list,
+};
 pub use self::manifest::{
     DATASET_FORMAT, DATASET_FORMAT_V1, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
 };

@@ -21,6 +21,7 @@ use serde::Deserialize;
 use crate::dataset::{BuildSpec, Progress, UnitContext, build};
 use crate::error::{Error, Result};
 use crate::files::list_images;
+use crate::frame_list::{match_frames, read_frame_list};
 use crate::manifest::Manifest;
 use crate::pose::{
     CameraPose, MotionFrame, PoseFormat, add_delta, data_lines, mean_down, motion_between,
@@ -61,6 +62,11 @@ pub struct PosesConfig {
     /// the interval over [`DEFAULT_GAP_DIVISOR`]. The trajectory is split at longer ones
     /// and no interval across one is labelled.
     pub max_gap: Option<f64>,
+    /// Frames with their own time stamps (`timestamp filename` lines), matched to the
+    /// poses by time; `None`: `frames` holds one image per pose line.
+    pub frames_list: Option<PathBuf>,
+    /// Longest distance in time between a listed frame and its pose, seconds.
+    pub max_time_diff: f64,
 }
 
 /// `--max-gap`'s default is `--interval` divided by this: a fifth (0.3 s at 1.5 s), so
@@ -102,6 +108,8 @@ impl PosesConfig {
             kitti_fps: 10.0,
             thresholds: Thresholds::default(),
             max_gap: None,
+            frames_list: None,
+            max_time_diff: crate::frame_list::DEFAULT_MAX_TIME_DIFF,
         }
     }
 }
@@ -194,34 +202,20 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
         .format
         .unwrap_or_else(|| detect_format(&config.trajectory, &text, config.kitti_fps));
     let poses = parse_trajectory(&text, &config.trajectory, format)?;
-    let images = list_images(&config.frames)?;
-    if images.len() < poses.len() {
-        let line = data_lines(&text).get(images.len()).copied().unwrap_or(0);
-        return Err(Error::line(
-            &config.trajectory,
-            line,
-            format!(
-                "no frame for this pose: {} holds {} images for {} poses",
-                config.frames.display(),
-                images.len(),
-                poses.len()
-            ),
-        ));
-    }
-    if images.len() > poses.len() {
-        return Err(Error::input(
-            &config.frames,
-            format!(
-                "{} images for {} poses in {} (one image per pose line)",
-                images.len(),
-                poses.len(),
-                config.trajectory.display()
-            ),
-        ));
-    }
     let max_gap = config
         .max_gap
         .unwrap_or(config.interval / DEFAULT_GAP_DIVISOR);
+    let (poses, images) = if let Some(list_path) = &config.frames_list {
+        let list = read_frame_list(list_path)?;
+        let m = match_frames(&list, list_path, &poses, config.max_time_diff, max_gap)?;
+        for _ in 0..m.without_pose {
+            cx.skip("frame_without_pose");
+        }
+        (m.poses, m.images)
+    } else {
+        let images = one_image_per_pose(config, &text, poses.len())?;
+        (poses, images)
+    };
     let (runs, gaps) = split_at_gaps(&poses, max_gap);
     for (before, after) in &gaps {
         tracing::info!(
@@ -246,6 +240,36 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
         segment_samples(config, &ann, &final_action, &seg, cx)?;
     }
     Ok(())
+}
+
+/// `--frames` holding exactly one image per pose line, in file-name order.
+fn one_image_per_pose(config: &PosesConfig, text: &str, poses: usize) -> Result<Vec<PathBuf>> {
+    let images = list_images(&config.frames)?;
+    if images.len() < poses {
+        let line = data_lines(text).get(images.len()).copied().unwrap_or(0);
+        return Err(Error::line(
+            &config.trajectory,
+            line,
+            format!(
+                "no frame for this pose: {} holds {} images for {} poses",
+                config.frames.display(),
+                images.len(),
+                poses
+            ),
+        ));
+    }
+    if images.len() > poses {
+        return Err(Error::input(
+            &config.frames,
+            format!(
+                "{} images for {} poses in {} (one image per pose line)",
+                images.len(),
+                poses,
+                config.trajectory.display()
+            ),
+        ));
+    }
+    Ok(images)
 }
 
 /// One run of poses between tracking gaps, and its images.
@@ -379,6 +403,8 @@ pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) ->
             "frame": format!("{:?}", config.frame).to_lowercase(),
             "thresholds": config.thresholds,
             "max_gap": config.max_gap.unwrap_or(config.interval / DEFAULT_GAP_DIVISOR),
+            "frames_list": config.frames_list.as_ref().map(|p| p.display().to_string()),
+            "max_time_diff": config.frames_list.as_ref().map(|_| config.max_time_diff),
         }),
         seed: None,
         shard_size: 1,

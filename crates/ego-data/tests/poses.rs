@@ -469,6 +469,48 @@ fn cross3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// The `fr2_desk` excerpt (`tests/data/tum_fr2_desk/README.md`): its text and its rows
+/// `t x y z qx qy qz qw`.
+fn excerpt() -> (String, Vec<[f64; 8]>) {
+    let text = std::fs::read_to_string(data("tum_fr2_desk/groundtruth_excerpt.txt")).unwrap();
+    let rows = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            v.try_into().unwrap()
+        })
+        .collect();
+    (text, rows)
+}
+
+/// Up, independently of the builder: minus the mean camera y axis.
+fn up_axis(rows: &[[f64; 8]]) -> [f64; 3] {
+    let mut d = [0.0; 3];
+    for r in rows {
+        let (y, _) = axes([r[4], r[5], r[6], r[7]]);
+        d = [d[0] + y[0], d[1] + y[1], d[2] + y[2]];
+    }
+    let n = dot3(d, d).sqrt();
+    [-d[0] / n, -d[1] / n, -d[2] / n]
+}
+
+/// The camera's heading about `up`, degrees, against a fixed horizontal reference.
+fn heading_deg(r: &[f64; 8], up: [f64; 3]) -> f64 {
+    let flat = |v: [f64; 3]| {
+        let h = [
+            v[0] - up[0] * dot3(v, up),
+            v[1] - up[1] * dot3(v, up),
+            v[2] - up[2] * dot3(v, up),
+        ];
+        let l = dot3(h, h).sqrt();
+        [h[0] / l, h[1] / l, h[2] / l]
+    };
+    let (_, f) = axes([r[4], r[5], r[6], r[7]]);
+    let (h, refx) = (flat(f), flat([1.0, 0.0, 0.0]));
+    dot3(cross3(refx, h), up).atan2(dot3(refx, h)).to_degrees()
+}
+
 /// Degrees of turn in a label (left positive).
 fn label_yaw(text: &str) -> f64 {
     ego_action::parse(text)
@@ -488,15 +530,7 @@ fn label_yaw(text: &str) -> f64 {
 #[test]
 fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
     // TUM RGB-D fr2_desk ground truth, 14-30 s (tests/data/tum_fr2_desk/README.md).
-    let text = std::fs::read_to_string(data("tum_fr2_desk/groundtruth_excerpt.txt")).unwrap();
-    let rows: Vec<[f64; 8]> = text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .map(|l| {
-            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
-            v.try_into().unwrap()
-        })
-        .collect();
+    let (text, rows) = excerpt();
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir(&frames).unwrap();
@@ -535,14 +569,7 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
             .parse()
             .unwrap()
     };
-    // Up, independently: minus the mean camera y axis over the excerpt.
-    let mut down = [0.0; 3];
-    for r in &rows {
-        let (y, _) = axes([r[4], r[5], r[6], r[7]]);
-        down = [down[0] + y[0], down[1] + y[1], down[2] + y[2]];
-    }
-    let n = dot3(down, down).sqrt();
-    let up = [-down[0] / n, -down[1] / n, -down[2] / n];
+    let up = up_axis(&rows);
     let heading = |i: usize| {
         let (_, f) = axes([rows[i][4], rows[i][5], rows[i][6], rows[i][7]]);
         let h = [
@@ -591,4 +618,127 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
     );
     assert!(!diffs.is_empty());
     assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+}
+
+#[test]
+fn frames_at_their_own_rate_take_the_pose_at_their_time() {
+    // The fr2_desk excerpt's poses (20 Hz after subsampling) with a frame list at 30 Hz
+    // over its span, as TUM's rgb.txt lists its camera images.
+    let (text, rows) = excerpt();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("rgb")).unwrap();
+    let (start, end) = (rows[0][0], rows[rows.len() - 1][0]);
+    let mut list = String::from("# timestamp filename\n");
+    let mut times = Vec::new();
+    let mut k = 0u32;
+    loop {
+        let t = start + f64::from(k) / 30.0;
+        if t > end {
+            break;
+        }
+        let name = format!("rgb/{k:05}.png");
+        image::RgbImage::new(8, 6)
+            .save(dir.path().join(&name))
+            .unwrap();
+        let _ = writeln!(list, "{t:.6} {name}");
+        times.push(t);
+        k += 1;
+    }
+    std::fs::write(dir.path().join("rgb.txt"), &list).unwrap();
+    let traj = dir.path().join("fr2_desk.tum");
+    std::fs::write(&traj, &text).unwrap();
+    let mut config = PosesConfig::new(
+        traj,
+        dir.path().join("unused"),
+        data("poses/annotations.json"),
+    );
+    config.frame = MotionFrame::Gravity;
+    config.frames_list = Some(dir.path().join("rgb.txt"));
+    // Poses 0.05 s apart: every frame is within 0.025 s of one.
+    config.max_time_diff = 0.03;
+    let out = dir.path().join("ds");
+    let m = build_poses(&out, &config, &NoProgress).unwrap();
+    // Frames with no pose within 0.03 s (in the tracking gaps and the shorter dropouts)
+    // are left out and counted; counted here from the stamps.
+    let unmatched = times
+        .iter()
+        .filter(|&&t| rows.iter().all(|r| (r[0] - t).abs() > 0.03))
+        .count() as u64;
+    assert!(unmatched > 100, "{unmatched}");
+    assert_eq!(
+        m.skipped.get("frame_without_pose"),
+        Some(&unmatched),
+        "{:?}",
+        m.skipped
+    );
+    assert!(
+        m.skipped.get("tracking_gap").is_some_and(|&g| g >= 3),
+        "{:?}",
+        m.skipped
+    );
+
+    // Independently: each frame's heading from its two neighbouring poses, the angle
+    // interpolated linearly (not the builder's spherical interpolation).
+    let up = up_axis(&rows);
+    let heading_of_row = |r: &[f64; 8]| heading_deg(r, up);
+    let heading_at = |t: f64| {
+        let i = rows.partition_point(|r| r[0] < t).clamp(1, rows.len() - 1);
+        let (a, b) = (&rows[i - 1], &rows[i]);
+        let (ha, mut hb) = (heading_of_row(a), heading_of_row(b));
+        if hb - ha > 180.0 {
+            hb -= 360.0;
+        } else if ha - hb > 180.0 {
+            hb += 360.0;
+        }
+        let s = ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);
+        ha + (hb - ha) * s
+    };
+    let samples: Vec<serde_json::Value> = shard(&out)
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let time = |s: &serde_json::Value| -> f64 {
+        let name = s["meta"]["frame"].as_str().unwrap();
+        times[name.trim_end_matches(".png").parse::<usize>().unwrap()]
+    };
+    let mut diffs = Vec::new();
+    for pair in samples.windows(2) {
+        if pair[0]["meta"]["segment"] != pair[1]["meta"]["segment"] {
+            continue;
+        }
+        let mut truth = heading_at(time(&pair[1])) - heading_at(time(&pair[0]));
+        truth = (truth + 540.0).rem_euclid(360.0) - 180.0;
+        if truth.abs() >= 6.0 {
+            let got = label_yaw(pair[0]["target"].as_str().unwrap());
+            diffs.push((got - truth).abs());
+        }
+    }
+    diffs.sort_by(f64::total_cmp);
+    eprintln!(
+        "30 Hz frame list: {} samples, {:?}; {} clear turns, |label - independent| median {:.2} deg, max {:.2} deg",
+        samples.len(),
+        m.skipped,
+        diffs.len(),
+        diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
+        diffs.last().copied().unwrap_or(0.0)
+    );
+    assert!(!diffs.is_empty());
+    assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+}
+
+#[test]
+fn a_frame_list_with_no_pose_near_a_frame_names_it() {
+    let (dir, mut config) = recording(&[(0.0, 0.0, 0.0), (0.1, 0.01, 0.0), (0.2, 0.02, 0.0)]);
+    image::RgbImage::new(8, 6)
+        .save(dir.path().join("a.png"))
+        .unwrap();
+    std::fs::write(dir.path().join("rgb.txt"), "0.05 a.png\n").unwrap();
+    config.frames_list = Some(dir.path().join("rgb.txt"));
+    let e = build_poses(&dir.path().join("ds"), &config, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("a.png") && e.contains("nearest is at 0") && e.contains("rgb.txt:1"),
+        "{e}"
+    );
 }

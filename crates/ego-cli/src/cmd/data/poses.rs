@@ -19,8 +19,20 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     trajectory: PathBuf,
     /// One image per trajectory line, in file-name order.
-    #[arg(long, value_name = "DIR")]
-    frames: PathBuf,
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "frames_list",
+        conflicts_with = "frames_list"
+    )]
+    frames: Option<PathBuf>,
+    /// Frames at their own rate instead: `timestamp filename` lines (TUM's `rgb.txt`),
+    /// names relative to the list's folder; each frame takes the pose at its time.
+    #[arg(long, value_name = "FILE")]
+    frames_list: Option<PathBuf>,
+    /// Longest distance in time between a listed frame and its pose, seconds.
+    #[arg(long, default_value_t = ego_data::DEFAULT_MAX_TIME_DIFF, value_parser = in_range(0.0001, 10.0))]
+    max_time_diff: f64,
     /// `{"instruction": str, "final_action": str}`.
     #[arg(long, value_name = "FILE")]
     annotations: PathBuf,
@@ -46,7 +58,13 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let mut config = PosesConfig::new(self.trajectory, self.frames, self.annotations);
+        let mut config = PosesConfig::new(
+            self.trajectory,
+            self.frames.unwrap_or_default(),
+            self.annotations,
+        );
+        config.frames_list = self.frames_list;
+        config.max_time_diff = self.max_time_diff;
         config.interval = self.interval;
         config.frame = self.motion_frame.parse()?;
         config.kitti_fps = self.kitti_fps;
