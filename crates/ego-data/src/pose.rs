@@ -322,6 +322,7 @@ pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<V
     let nanos = matches!(format, PoseFormat::Tum)
         && matches!(tum_unit(&stamps, path, first_line)?, TumUnit::Nanoseconds);
     let mut out: Vec<CameraPose> = Vec::with_capacity(rows.len());
+    let mut repeated = 0usize;
     for ((line, nums), stamp) in rows.iter().zip(&stamps) {
         let err = |m: String| Error::line(path, *line, m);
         let pose = match format {
@@ -350,8 +351,17 @@ pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<V
                 }
             }
         };
+        // A repeated stamp (motion capture writes them at its 0.1 ms resolution) is the
+        // same instant: the first line's pose stands.
+        if out
+            .last()
+            .is_some_and(|prev: &CameraPose| pose.t.to_bits() == prev.t.to_bits())
+        {
+            repeated += 1;
+            continue;
+        }
         if let Some(prev) = out.last()
-            && pose.t <= prev.t
+            && pose.t < prev.t
         {
             let unit = if nanos {
                 " (read as nanoseconds, in seconds)"
@@ -359,11 +369,17 @@ pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<V
                 ""
             };
             return Err(err(format!(
-                "timestamp {} is not after the previous one ({}){unit}",
+                "timestamp {} is before the previous one ({}){unit}",
                 pose.t, prev.t
             )));
         }
         out.push(pose);
+    }
+    if repeated > 0 {
+        tracing::info!(
+            "{}: {repeated} repeated time stamps, the first pose of each kept",
+            path.display()
+        );
     }
     if out.is_empty() {
         return Err(Error::input(path, "the trajectory holds no pose"));

@@ -742,3 +742,21 @@ fn a_frame_list_with_no_pose_near_a_frame_names_it() {
         "{e}"
     );
 }
+
+#[test]
+fn a_repeated_time_stamp_keeps_its_first_pose_and_a_backward_one_is_refused() {
+    // fr2_desk's ground truth repeats 1311868229.576 (motion capture at 0.1 ms steps).
+    let text = "1.0 0 0 0 0 0 0 1\n1.5 0.1 0 0 0 0 0 1\n1.5 0.2 0 0 0 0 0 1\n2.0 0.3 0 0 0 0 0 1\n";
+    let poses =
+        ego_data::parse_trajectory(text, std::path::Path::new("t.tum"), PoseFormat::Tum).unwrap();
+    assert_eq!(poses.len(), 3);
+    assert!((poses[1].c[0] - 0.1).abs() < 1e-12);
+    let back = "1.0 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n";
+    let e = ego_data::parse_trajectory(back, std::path::Path::new("t.tum"), PoseFormat::Tum)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("before the previous") && e.contains("t.tum:2"),
+        "{e}"
+    );
+}
