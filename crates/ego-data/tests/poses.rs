@@ -511,6 +511,21 @@ fn heading_deg(r: &[f64; 8], up: [f64; 3]) -> f64 {
     dot3(cross3(refx, h), up).atan2(dot3(refx, h)).to_degrees()
 }
 
+/// Prints the agreement of the labelled turns with the independent ones and requires
+/// it within 1 degree.
+fn turns_agree(what: &str, samples: usize, m: &ego_data::Manifest, mut diffs: Vec<f64>) {
+    diffs.sort_by(f64::total_cmp);
+    eprintln!(
+        "{what}: {samples} samples, {:?} skipped; {} clear turns, |label - independent| median {:.2} deg, max {:.2} deg",
+        m.skipped,
+        diffs.len(),
+        diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
+        diffs.last().copied().unwrap_or(0.0)
+    );
+    assert!(!diffs.is_empty());
+    assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+}
+
 /// Degrees of turn in a label (left positive).
 fn label_yaw(text: &str) -> f64 {
     ego_action::parse(text)
@@ -607,17 +622,7 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
             g - 1
         );
     }
-    diffs.sort_by(f64::total_cmp);
-    eprintln!(
-        "{} samples, {:?} skipped; {} clear turns, |label - independent| median {:.2} deg, max {:.2} deg",
-        samples.len(),
-        m.skipped,
-        diffs.len(),
-        diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
-        diffs.last().copied().unwrap_or(0.0)
-    );
-    assert!(!diffs.is_empty());
-    assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+    turns_agree("one image per pose", samples.len(), &m, diffs);
 }
 
 #[test]
@@ -713,17 +718,7 @@ fn frames_at_their_own_rate_take_the_pose_at_their_time() {
             diffs.push((got - truth).abs());
         }
     }
-    diffs.sort_by(f64::total_cmp);
-    eprintln!(
-        "30 Hz frame list: {} samples, {:?}; {} clear turns, |label - independent| median {:.2} deg, max {:.2} deg",
-        samples.len(),
-        m.skipped,
-        diffs.len(),
-        diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
-        diffs.last().copied().unwrap_or(0.0)
-    );
-    assert!(!diffs.is_empty());
-    assert!(diffs.iter().all(|&d| d <= 1.0), "{diffs:?}");
+    turns_agree("30 Hz frame list", samples.len(), &m, diffs);
 }
 
 #[test]
