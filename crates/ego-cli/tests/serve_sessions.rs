@@ -81,6 +81,28 @@ fn open(server: &Server, instruction: &str) -> String {
     v["id"].as_str().unwrap().to_string()
 }
 
+/// `GET` a session's state: (status, body).
+fn state(server: &Server, id: &str) -> (u16, Value) {
+    http(
+        server,
+        "GET",
+        &format!("/v1/egoacting/sessions/{id}"),
+        &[],
+        b"",
+    )
+}
+
+/// `DELETE` a session: (status, body).
+fn close(server: &Server, id: &str) -> (u16, Value) {
+    http(
+        server,
+        "DELETE",
+        &format!("/v1/egoacting/sessions/{id}"),
+        &[],
+        b"",
+    )
+}
+
 fn step(server: &Server, id: &str, png: &[u8], t: f64, executed: Option<&str>) -> (u16, Value) {
     let mut headers = vec![
         ("Content-Type", "image/png".to_string()),
@@ -161,23 +183,11 @@ fn a_session_decides_as_the_stateless_requests_over_15_steps() {
     // In the steady state the vision tower sees the new frame at 480p, the frame that
     // left the recent window, and the history frames the rule newly picks: never all 13.
     assert!(encoded_steady.iter().all(|&e| e < 13), "{encoded_steady:?}");
-    let (status, state) = http(
-        &server,
-        "GET",
-        &format!("/v1/egoacting/sessions/{id}"),
-        &[],
-        b"",
-    );
+    let (status, state) = state(&server, &id);
     assert_eq!(status, 200);
     assert_eq!(state["frames"], 15);
     assert_eq!(state["frames_with_pixels"], 3, "{state}");
-    let (status, _) = http(
-        &server,
-        "DELETE",
-        &format!("/v1/egoacting/sessions/{id}"),
-        &[],
-        b"",
-    );
+    let (status, _) = close(&server, &id);
     assert_eq!(status, 204);
     let (status, _) = step(&server, &id, &frame_png(99), 99.0, Some(""));
     assert_eq!(status, 404);
@@ -282,13 +292,7 @@ fn bad_steps_are_refused_and_leave_the_session_as_it_was() {
         assert_eq!(got, *status, "{what}: {v}");
         assert!(v.to_string().contains(named), "{what}: {v}");
     }
-    let (_, state) = http(
-        &server,
-        "GET",
-        &format!("/v1/egoacting/sessions/{id}"),
-        &[],
-        b"",
-    );
+    let (_, state) = state(&server, &id);
     assert_eq!(
         state["frames"], 1,
         "refused steps left the session as it was: {state}"
@@ -323,13 +327,7 @@ fn a_step_racing_another_on_one_session_gets_409() {
     assert_eq!(status, 409, "{v}");
     drop(slow);
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let (_, state) = http(
-        &server,
-        "GET",
-        &format!("/v1/egoacting/sessions/{id}"),
-        &[],
-        b"",
-    );
+    let (_, state) = state(&server, &id);
     assert_eq!(state["frames"], 0, "{state}");
     let (status, v) = step(&server, &id, &frame_png(1), 1.0, None);
     assert_eq!(status, 200, "{v}");
@@ -384,34 +382,16 @@ fn eight_sessions_stepping_at_once_each_see_only_their_frames() {
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     for id in &ids {
-        let (_, state) = http(
-            &server,
-            "GET",
-            &format!("/v1/egoacting/sessions/{id}"),
-            &[],
-            b"",
-        );
+        let (_, state) = state(&server, id);
         assert_eq!(state["frames"], 4, "{state}");
     }
     // Each alone, afterwards: the same answers, so no session saw another's frames.
     for (i, id) in ids.iter().enumerate() {
-        let (status, _) = http(
-            &server,
-            "DELETE",
-            &format!("/v1/egoacting/sessions/{id}"),
-            &[],
-            b"",
-        );
+        let (status, _) = close(&server, id);
         assert_eq!(status, 204);
         let alone = open(&server, &format!("episode {i}"));
         assert_eq!(run(i, &alone), together[i], "session {i}");
-        http(
-            &server,
-            "DELETE",
-            &format!("/v1/egoacting/sessions/{alone}"),
-            &[],
-            b"",
-        );
+        close(&server, &alone);
     }
     assert!(server.peak_rss() < 1 << 30);
 }

@@ -188,6 +188,42 @@ impl NavGrid {
         best.map(|b| b.1)
     }
 
+    /// Whether cell (i, j), which may be off the grid, is free.
+    fn free_at(&self, i: isize, j: isize, o: &PathOptions) -> bool {
+        i >= 0
+            && j >= 0
+            && (i as usize) < self.nx
+            && (j as usize) < self.ny
+            && self.free(j as usize * self.nx + i as usize, o)
+    }
+
+    /// The free cells next to cell `i` (eight directions, no cutting of a blocked
+    /// corner), each with whether it is diagonal: the step both searches take.
+    fn neighbours<'a>(
+        &'a self,
+        i: usize,
+        o: &'a PathOptions,
+    ) -> impl Iterator<Item = (usize, bool)> + 'a {
+        const STEPS: [(isize, isize); 8] = [
+            (1, 0),
+            (-1, 0),
+            (0, 1),
+            (0, -1),
+            (1, 1),
+            (1, -1),
+            (-1, 1),
+            (-1, -1),
+        ];
+        let (x, y) = ((i % self.nx) as isize, (i / self.nx) as isize);
+        let free = move |a: isize, b: isize| self.free_at(a, b, o);
+        STEPS.into_iter().filter_map(move |(dx, dy)| {
+            let (a, b) = (x + dx, y + dy);
+            let diagonal = dx != 0 && dy != 0;
+            (free(a, b) && (!diagonal || (free(a, y) && free(x, b))))
+                .then(|| (b as usize * self.nx + a as usize, diagonal))
+        })
+    }
+
     /// A* from one point to another: the path as cell centres (starting
     /// with the start point itself and ending at the goal point), and its cost.
     pub fn path(
@@ -218,34 +254,8 @@ impl NavGrid {
             if f - h(i) > cost[i] + 1e-9 {
                 continue;
             }
-            let (x, y) = ((i % self.nx) as isize, (i / self.nx) as isize);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (nx_, ny_) = (x + dx, y + dy);
-                if nx_ < 0 || ny_ < 0 || nx_ >= self.nx as isize || ny_ >= self.ny as isize {
-                    continue;
-                }
-                let k = ny_ as usize * self.nx + nx_ as usize;
-                if !self.free(k, o) {
-                    continue;
-                }
-                if dx != 0 && dy != 0 {
-                    // No corner cutting.
-                    let a = y as usize * self.nx + nx_ as usize;
-                    let b = ny_ as usize * self.nx + x as usize;
-                    if !self.free(a, o) || !self.free(b, o) {
-                        continue;
-                    }
-                }
-                let len = if dx != 0 && dy != 0 {
+            for (k, diagonal) in self.neighbours(i, o) {
+                let len = if diagonal {
                     std::f64::consts::SQRT_2
                 } else {
                     1.0

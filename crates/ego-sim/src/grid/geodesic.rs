@@ -21,14 +21,6 @@ fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
 }
 
 impl NavGrid {
-    fn free_at(&self, i: isize, j: isize) -> bool {
-        i >= 0
-            && j >= 0
-            && (i as usize) < self.nx
-            && (j as usize) < self.ny
-            && self.free(j as usize * self.nx + i as usize, &O)
-    }
-
     /// Whether the segment from `a` to `b` crosses only free cells.
     pub(crate) fn visible(&self, a: (f64, f64), b: (f64, f64)) -> bool {
         let to_grid = |p: (f64, f64)| {
@@ -40,7 +32,7 @@ impl NavGrid {
         let ((x0, y0), (x1, y1)) = (to_grid(a), to_grid(b));
         let (mut i, mut j) = (x0.floor() as isize, y0.floor() as isize);
         let (ie, je) = (x1.floor() as isize, y1.floor() as isize);
-        if !self.free_at(i, j) {
+        if !self.free_at(i, j, &O) {
             return false;
         }
         let (dx, dy) = (x1 - x0, y1 - y0);
@@ -63,7 +55,7 @@ impl NavGrid {
             }
             if (tx - ty).abs() < 1e-12 {
                 // Exactly through a corner: both cells beside it must be free.
-                if !self.free_at(i + si, j) || !self.free_at(i, j + sj) {
+                if !self.free_at(i + si, j, &O) || !self.free_at(i, j + sj, &O) {
                     return false;
                 }
                 i += si;
@@ -77,7 +69,7 @@ impl NavGrid {
                 j += sj;
                 ty += ddy;
             }
-            if !self.free_at(i, j) {
+            if !self.free_at(i, j, &O) {
                 return false;
             }
         }
@@ -134,24 +126,7 @@ impl NavGrid {
             if i == g {
                 break;
             }
-            let (x, y) = ((i % self.nx) as isize, (i / self.nx) as isize);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (a, b) = (x + dx, y + dy);
-                if !self.free_at(a, b)
-                    || (dx != 0 && dy != 0 && !(self.free_at(a, y) && self.free_at(x, b)))
-                {
-                    continue;
-                }
-                let k = b as usize * self.nx + a as usize;
+            for (k, _) in self.neighbours(i, &O) {
                 if closed[k] {
                     continue;
                 }
