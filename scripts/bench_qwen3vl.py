@@ -22,6 +22,14 @@ stop. transformers is timed through a `generate` streamer (first token = vision 
 then the decode steps), its vision tower alone in a separate call; the engine reports vision,
 prefill and decode itself. The engine is timed with
 its vision cache cleared (every frame encoded, like transformers) and once more warm.
+
+Each engine runs `--runs` times (3), interleaved (engine, transformers, engine, ...), each
+after the checkpoint was read into the page cache (a load from disk measures the disk);
+the table gives the median and the spread (min-max). Printed beside it: the CPU model and
+vector extensions, core count, load average before and after, the transparent-huge-page
+setting, allocators, versions, and the CPUs' user/system/idle shares (from /proc/stat)
+while the engine ran its vision tower and prefill. Everything lands in
+`OUT/result-PRESET.json`.
 """
 
 import argparse
@@ -177,13 +185,109 @@ def torch_run(model_dir: Path, msgs, new_tokens: int):
             "decode_ms": (clock.times[-1] - clock.times[1]) * 1e3, "tokens": tokens}
 
 
+def machine():
+    """What makes two runs comparable: the CPU, its vector extensions, the kernel's huge
+    page setting, the allocators and the versions."""
+    cpuinfo = Path("/proc/cpuinfo").read_text()
+    field = lambda name: next((l.split(":", 1)[1].strip() for l in cpuinfo.splitlines()
+                              if l.startswith(name)), "?")
+    flags = field("flags").split()
+    def out(cmd):
+        try:
+            return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        except OSError:
+            return "?"
+    import transformers
+    return {
+        "cpu": field("model name"), "cores": os.cpu_count(), "kernel": os.uname().release,
+        "flags": [f for f in ("avx2", "fma", "avx512f", "avx512bw", "avx512_bf16", "amx_tile", "amx_bf16")
+                  if f in flags],
+        "transparent_hugepage": Path("/sys/kernel/mm/transparent_hugepage/enabled").read_text().strip(),
+        "allocator": "engine: mimalloc (its defaults); transformers: glibc malloc",
+        "torch": torch.__version__, "transformers": transformers.__version__,
+        "torch_threads": torch.get_num_threads(), "rustc": out(["rustc", "-V"]),
+        "commit": out(["git", "rev-parse", "--short", "HEAD"]),
+    }
+
+
+def cpu_times():
+    """(user + nice, system, idle + iowait, steal) jiffies of all CPUs, from /proc/stat."""
+    v = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    return v[0] + v[1], v[2] + v[5] + v[6], v[3] + v[4], v[7]
+
+
+class CpuSampler:
+    """Samples /proc/stat every 0.2 s in a thread; `share(t0, t1)` gives the user, system
+    and idle shares of the CPUs between two perf_counter() times."""
+
+    def __init__(self):
+        import threading
+        self.samples, self.stop = [], threading.Event()
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self):
+        while not self.stop.is_set():
+            self.samples.append((time.perf_counter(), cpu_times()))
+            time.sleep(0.2)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join()
+
+    def share(self, t0, t1):
+        inside = [s for t, s in self.samples if t0 <= t <= t1]
+        if len(inside) < 2:
+            return None
+        d = [b - a for a, b in zip(inside[0], inside[-1])]
+        total = sum(d) or 1
+        return {"user": d[0] / total, "system": d[1] / total, "idle": d[2] / total, "steal": d[3] / total}
+
+
+def page_in(model_dir: Path):
+    """Reads the checkpoint once so that both engines load it from the page cache."""
+    for f in model_dir.glob("*.safetensors"):
+        with open(f, "rb") as fh:
+            while fh.read(1 << 24):
+                pass
+
+
+def engine_run(exe, model_dir, messages, new_tokens, threads):
+    """One engine process: load, one step with the vision cache cleared, one warm step.
+    Also the CPUs' user/system/idle shares during its vision tower and prefill."""
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    sampler = CpuSampler()
+    proc = subprocess.Popen([str(exe), str(model_dir), str(messages), str(new_tokens), "1"],
+                            stdout=subprocess.PIPE, text=True, env=env)
+    lines, stamps = [], []
+    for line in proc.stdout:
+        stamps.append(time.perf_counter())
+        lines.append(json.loads(line))
+    sampler.close()
+    if proc.wait() != 0:
+        sys.exit(f"bench_generate failed ({proc.returncode})")
+    cold = next(r for r in lines if r.get("cache") == "cold")
+    t = cold["timings"]
+    # The cold step starts when the load line arrives; vision and prefill come first.
+    start = stamps[0] + t["prepare_ms"] / 1e3
+    cold["cpu_vision_prefill"] = sampler.share(start, start + (t["vision_ms"] + t["prefill_ms"]) / 1e3)
+    cold["load_ms"] = lines[0]["load_ms"]
+    cold["warm"] = next(r for r in lines if r.get("cache") == "warm")["timings"]
+    return cold
+
+
+def spread(values):
+    v = sorted(values)
+    return v[len(v) // 2], v[0], v[-1]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--preset", choices=sorted(PRESETS), default="small")
     ap.add_argument("--out", type=Path, default=Path("/root/.cache/qwen3vl-bench"))
     ap.add_argument("--new-tokens", type=int, default=32)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
-    ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--runs", type=int, default=3, help="interleaved runs of each engine")
     ap.add_argument("--skip-build", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -197,32 +301,47 @@ def main():
         for c in msgs[0]["content"]]}]}
     (args.out / "messages.json").write_text(json.dumps(body))
 
-    exe = ROOT / "target/release/examples/bench_generate"
-    env = dict(os.environ, RAYON_NUM_THREADS=str(args.threads))
-    res = subprocess.run([str(exe), str(model_dir), str(args.out / "messages.json"), str(args.new_tokens),
-                          str(args.runs)], capture_output=True, text=True, env=env, check=True)
-    rust = [json.loads(line) for line in res.stdout.splitlines()]
-    ref = torch_run(model_dir, msgs, args.new_tokens)
+    exe = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release/examples/bench_generate"
+    info = machine()
+    info["load_before"] = os.getloadavg()
+    rust, ref = [], []
+    for run in range(args.runs):
+        page_in(model_dir)
+        rust.append(engine_run(exe, model_dir, args.out / "messages.json", args.new_tokens, args.threads))
+        page_in(model_dir)
+        ref.append(torch_run(model_dir, msgs, args.new_tokens))
+        print(f"run {run + 1}/{args.runs}: engine {sum(rust[-1]['timings'][k] for k in ('vision_ms', 'prefill_ms', 'decode_ms')):.0f} ms, "
+              f"transformers {ref[-1]['generate_ms']:.0f} ms", flush=True)
+    info["load_after"] = os.getloadavg()
 
-    cold = [r for r in rust if r.get("cache") == "cold"][-1]
-    warm = [r for r in rust if r.get("cache") == "warm"][-1]
-    t = cold["timings"]
-    rust_prefill = t["vision_ms"] + t["prefill_ms"]
-    print(f"preset {args.preset}, {args.threads} threads, prompt {ref['prompt_tokens']} tokens "
-          f"(engine: {cold['prompt_tokens']}), {args.new_tokens} new tokens, f32 CPU")
-    print(f"{'':28}{'ego-qwen3vl':>14}{'transformers':>14}{'tf/ours':>8}")
-    rows = [("vision tower alone ms", t["vision_ms"], ref["vision_ms"]),
-            ("vision + prefill ms", rust_prefill, ref["prefill_ms"]),
-            (f"decode {args.new_tokens - 1} steps ms", t["decode_ms"], ref["decode_ms"]),
-            ("step total ms", rust_prefill + t["decode_ms"], ref["generate_ms"])]
+    print(json.dumps(info))
+    print(f"preset {args.preset}, {args.threads} threads, prompt {ref[0]['prompt_tokens']} tokens "
+          f"(engine: {rust[0]['prompt_tokens']}), {args.new_tokens} new tokens, f32 CPU, "
+          f"median (min-max) of {args.runs} interleaved runs")
+    t = lambda r, k: r["timings"][k]
+    rows = [
+        ("load ms", [r["load_ms"] for r in rust], [r["load_ms"] for r in ref]),
+        ("vision tower alone ms", [t(r, "vision_ms") for r in rust], [r["vision_ms"] for r in ref]),
+        ("vision + prefill ms", [t(r, "vision_ms") + t(r, "prefill_ms") for r in rust], [r["prefill_ms"] for r in ref]),
+        (f"decode {args.new_tokens - 1} steps ms", [t(r, "decode_ms") for r in rust], [r["decode_ms"] for r in ref]),
+        ("step total ms", [t(r, "vision_ms") + t(r, "prefill_ms") + t(r, "decode_ms") for r in rust],
+         [r["generate_ms"] for r in ref]),
+    ]
+    print(f"{'':24}{'ego-qwen3vl':>26}{'transformers':>26}{'tf/ours':>9}")
     for name, a, b in rows:
-        print(f"{name:28}{a:14.0f}{b:14.0f}{b / a:8.2f}x")
-    print(f"engine vision {t['vision_ms']:.0f} ms, prefill {t['prefill_ms']:.0f} ms, "
-          f"{t['decode_tokens_per_s']:.2f} tok/s; warm vision cache step "
-          f"{warm['timings']['prefill_ms'] + warm['timings']['decode_ms']:.0f} ms")
-    print("same greedy tokens:", cold["tokens"] == ref["tokens"],
-          "| first token", cold["tokens"][0], ref["tokens"][0])
-    (args.out / f"result-{args.preset}.json").write_text(json.dumps({"engine": rust, "transformers": ref}, indent=1))
+        (ma, la, ha), (mb, lb, hb) = spread(a), spread(b)
+        print(f"{name:24}{ma:10.0f} ({la:6.0f}-{ha:6.0f}){mb:10.0f} ({lb:6.0f}-{hb:6.0f}){mb / ma:8.2f}x")
+    warm = [r["warm"]["prefill_ms"] + r["warm"]["decode_ms"] for r in rust]
+    print("engine warm vision cache step ms: %.0f (%.0f-%.0f)" % spread(warm))
+    for r in rust:
+        c = r["cpu_vision_prefill"]
+        if c:
+            print(f"engine CPUs during vision + prefill: user {c['user']:.0%}, system {c['system']:.0%}, "
+                  f"idle {c['idle']:.0%}, steal {c['steal']:.0%}")
+    same = all(r["tokens"] == f["tokens"] for r, f in zip(rust, ref))
+    print("same greedy tokens in every run:", same, "| first token", rust[0]["tokens"][0], ref[0]["tokens"][0])
+    (args.out / f"result-{args.preset}.json").write_text(
+        json.dumps({"machine": info, "engine": rust, "transformers": ref}, indent=1))
 
 
 if __name__ == "__main__":

@@ -43,10 +43,32 @@ fn causal_rows(first: usize, rows: usize, keys: usize, offset: usize) -> Vec<f32
     m
 }
 
-/// `softmax(q·kᵀ·scale + mask)·v` for `q` `(b, h, l, d)` and `k`, `v` `(b, h, s, d)`;
-/// the softmax is taken in f32. Returns `(b, h, l, d)`.
+/// `softmax(q·kᵀ·scale + mask)·v` for `q` `(b, h, l, d)` and `k`, `v` `(b, h / g, s, d)`
+/// (grouped-query attention: `g` query heads share a key head); the softmax is taken in
+/// f32. Returns `(b, h, l, d)`. f32 on the CPU runs the fused kernel
+/// ([`crate::fused_attention`]); anything else candle's ops in chunks.
 pub(crate) fn attend(q: &Tensor, k: &Tensor, v: &Tensor, scale: f64, mask: Mask) -> Result<Tensor> {
-    attend_within(q, k, v, scale, mask, SCORE_BUDGET)
+    if let Some(out) = crate::fused_attention::attend(q, k, v, scale, mask) {
+        return out;
+    }
+    let (k, v) = expand_groups(q, k, v)?;
+    attend_within(q, &k, &v, scale, mask, SCORE_BUDGET)
+}
+
+/// `k` and `v` with each key head repeated for the query heads of its group.
+fn expand_groups(q: &Tensor, k: &Tensor, v: &Tensor) -> Result<(Tensor, Tensor)> {
+    let heads = q.dim(1)?;
+    let (b, kvh, s, d) = k.dims4()?;
+    if kvh == heads {
+        return Ok((k.clone(), v.clone()));
+    }
+    let rep = heads / kvh.max(1);
+    let expand = |t: &Tensor| -> Result<Tensor> {
+        t.unsqueeze(2)?
+            .expand((b, kvh, rep, s, d))?
+            .reshape((b, kvh * rep, s, d))
+    };
+    Ok((expand(k)?, expand(v)?))
 }
 
 fn attend_within(

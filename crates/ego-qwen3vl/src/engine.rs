@@ -22,7 +22,19 @@ use crate::sampling::{sample, top_n};
 use crate::streaming::IncrementalText;
 use crate::text::{Deepstack, TextModel};
 use crate::vision::{VisionFeatures, VisionModel};
-use crate::vision_cache::VisionCache;
+use crate::vision_cache::{CacheKey, VisionCache};
+
+/// Patches the vision tower encodes in one batch at most (a single larger image goes
+/// alone). Its largest activation is `patches × intermediate` values: 8192 × 4096 f32,
+/// 128 megabytes, for Qwen3-VL's tower; a prompt's 13 EgoActing frames are 6,600.
+const BATCH_PATCHES: usize = 8192;
+
+/// Cache misses waiting to be encoded together: (image index, cache key, its patches).
+#[derive(Default)]
+struct MissBatch {
+    images: Vec<(usize, CacheKey, crate::processor::ProcessedImage)>,
+    patches: usize,
+}
 
 /// How to load a checkpoint.
 #[derive(Debug, Clone)]
@@ -351,31 +363,61 @@ impl Engine {
         prompt: &Prompt,
         timings: &mut GenerationTimings,
     ) -> Result<Vec<Arc<VisionFeatures>>> {
-        let mut out = Vec::with_capacity(prompt.images.len());
+        let mut out: Vec<Option<Arc<VisionFeatures>>> = vec![None; prompt.images.len()];
+        let mut batch = MissBatch::default();
         for (i, (img, grid)) in prompt.images.iter().zip(&prompt.grids).enumerate() {
             let p = self.cfg.vision_config.patch_size as u32;
             let key = (img.key(), grid[2] as u32 * p, grid[1] as u32 * p);
             if let Some(f) = self.cache.get(&key) {
                 timings.images_cached += 1;
-                out.push(f);
+                out[i] = Some(f);
                 continue;
+            }
+            let patches = grid.iter().product::<usize>();
+            if batch.patches + patches > BATCH_PATCHES {
+                self.encode_misses(&mut batch, &mut out, timings)?;
             }
             let t0 = Instant::now();
             // A miss: only now are an encoded frame's pixels decoded.
             let pixels = img.pixels(i)?;
             let processed = self.processor.process(&pixels, i)?;
             timings.prepare_ms += ms(t0.elapsed());
-            let t1 = Instant::now();
-            let f = Arc::new(
-                self.vision
-                    .encode(&processed.pixel_values, processed.grid_thw)?,
-            );
-            timings.vision_ms += ms(t1.elapsed());
-            timings.images_encoded += 1;
-            self.cache.put(key, f.clone());
-            out.push(f);
+            batch.patches += patches;
+            batch.images.push((i, key, processed));
         }
-        Ok(out)
+        self.encode_misses(&mut batch, &mut out, timings)?;
+        out.into_iter()
+            .enumerate()
+            .map(|(i, f)| f.ok_or_else(|| Error::Request(format!("image {i} was not encoded"))))
+            .collect()
+    }
+
+    /// Encodes the batch's images together, caches them and empties the batch.
+    fn encode_misses(
+        &mut self,
+        batch: &mut MissBatch,
+        out: &mut [Option<Arc<VisionFeatures>>],
+        timings: &mut GenerationTimings,
+    ) -> Result<()> {
+        if batch.images.is_empty() {
+            return Ok(());
+        }
+        let inputs: Vec<(&[f32], [usize; 3])> = batch
+            .images
+            .iter()
+            .map(|(_, _, p)| (p.pixel_values.as_slice(), p.grid_thw))
+            .collect();
+        let t1 = Instant::now();
+        let features = self.vision.encode_batch(&inputs)?;
+        timings.vision_ms += ms(t1.elapsed());
+        timings.images_encoded += features.len();
+        for ((i, key, _), f) in batch.images.drain(..).zip(features) {
+            let f = Arc::new(f);
+            self.cache.put(key, f.clone());
+            out[i] = Some(f);
+        }
+        batch.patches = 0;
+        Ok(())
     }
 
     fn prefill(

@@ -115,25 +115,17 @@ impl Layer {
             let att = softmax((qg.matmul(&k.t()?)? * scale)?)?;
             att.matmul(&v)?.reshape((b, a.heads, 1, a.head_dim))?
         } else {
-            let (k, v) = if rep == 1 {
-                (k, v)
-            } else {
-                let (b, kvh, s, d) = k.dims4()?;
-                let expand = |t: Tensor| -> candle_core::Result<Tensor> {
-                    t.unsqueeze(2)?
-                        .expand((b, kvh, rep, s, d))?
-                        .reshape((b, kvh * rep, s, d))
-                };
-                (expand(k)?, expand(v)?)
-            };
             attend(&q, &k, &v, scale, Mask::Causal { offset })?
         };
         let o = o.transpose(1, 2)?.reshape((b, l, a.heads * a.head_dim))?;
         let x = (x + a.o.forward(&o)?)?;
         let hx = self.post_norm.forward(&x)?;
-        let m = self
-            .down
-            .forward(&(self.act.forward(&self.gate.forward(&hx)?)? * self.up.forward(&hx)?)?)?;
+        let gate = self.gate.forward(&hx)?;
+        let up = self.up.forward(&hx)?;
+        let m = self.down.forward(&match self.act {
+            Activation::Silu => crate::kernels::silu_mul(&gate, &up)?,
+            act => (act.forward(&gate)? * up)?,
+        })?;
         Ok((x + m)?)
     }
 }

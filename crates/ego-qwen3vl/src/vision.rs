@@ -57,32 +57,60 @@ impl Block {
         })
     }
 
-    fn forward(&self, x: &Tensor, cos: &Tensor, sin: &Tensor) -> Result<Tensor> {
+    /// One block over the patches of several frames at once: the norms and products run
+    /// on all rows together, attention within each `(first row, rows)` segment (a frame).
+    fn forward(
+        &self,
+        x: &Tensor,
+        cos: &Tensor,
+        sin: &Tensor,
+        segments: &[(usize, usize)],
+    ) -> Result<Tensor> {
         let (n, h) = x.dims2()?;
         let hd = h / self.heads;
         let qkv = self
             .qkv
             .forward(&self.norm1.forward(x)?)?
-            .reshape((n, 3, self.heads, hd))?
-            .permute((1, 2, 0, 3))?; // (3, heads, n, hd)
-        let q = qkv.get(0)?.unsqueeze(0)?.contiguous()?;
-        let k = qkv.get(1)?.unsqueeze(0)?.contiguous()?;
-        let v = qkv.get(2)?.unsqueeze(0)?.contiguous()?;
-        let dtype = q.dtype();
-        let q = candle_nn::rotary_emb::rope(&q.to_dtype(DType::F32)?, cos, sin)?.to_dtype(dtype)?;
-        let k = candle_nn::rotary_emb::rope(&k.to_dtype(DType::F32)?, cos, sin)?.to_dtype(dtype)?;
+            .reshape((n, 3, self.heads, hd))?;
         let scale = 1.0 / (hd as f64).sqrt();
-        let o = attend(&q, &k, &v, scale, Mask::Full)?
-            .squeeze(0)?
-            .transpose(0, 1)?
-            .reshape((n, h))?;
+        let frames = segments
+            .iter()
+            .map(|&(first, rows)| {
+                let part = qkv.narrow(0, first, rows)?.permute((1, 2, 0, 3))?; // (3, heads, rows, hd)
+                let (cos, sin) = (cos.narrow(0, first, rows)?, sin.narrow(0, first, rows)?);
+                let head = |i: usize| part.get(i)?.unsqueeze(0)?.contiguous();
+                let (q, k, v) = (head(0)?, head(1)?, head(2)?);
+                let dtype = q.dtype();
+                let q = candle_nn::rotary_emb::rope(&q.to_dtype(DType::F32)?, &cos, &sin)?
+                    .to_dtype(dtype)?;
+                let k = candle_nn::rotary_emb::rope(&k.to_dtype(DType::F32)?, &cos, &sin)?
+                    .to_dtype(dtype)?;
+                Ok(attend(&q, &k, &v, scale, Mask::Full)?
+                    .squeeze(0)?
+                    .transpose(0, 1)?
+                    .reshape((rows, h))?)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut frames = frames;
+        let o = if frames.len() == 1 {
+            frames.remove(0)
+        } else {
+            Tensor::cat(&frames, 0)?
+        };
         let x = (x + self.proj.forward(&o)?)?;
-        let m = self.fc2.forward(
-            &self
-                .act
-                .forward(&self.fc1.forward(&self.norm2.forward(&x)?)?)?,
-        )?;
+        let m = self.fc2.forward(&activate(
+            self.act,
+            &self.fc1.forward(&self.norm2.forward(&x)?)?,
+        )?)?;
         Ok((x + m)?)
+    }
+}
+
+/// The MLP activation, through the parallel kernel where there is one.
+fn activate(act: Activation, x: &Tensor) -> candle_core::Result<Tensor> {
+    match act {
+        Activation::GeluPytorchTanh => crate::kernels::gelu_pytorch_tanh(x),
+        act => act.forward(x),
     }
 }
 
@@ -125,7 +153,9 @@ impl Merger {
             self.norm.forward(x)?.reshape((rows, self.unit))?
         };
         // The mergers use nn.GELU() (erf) whatever the config's hidden_act says.
-        Ok(self.fc2.forward(&self.fc1.forward(&x)?.gelu_erf()?)?)
+        Ok(self
+            .fc2
+            .forward(&crate::kernels::gelu_erf(&self.fc1.forward(&x)?)?)?)
     }
 }
 
@@ -215,45 +245,68 @@ impl VisionModel {
     }
 
     /// Encodes one image's patch rows (`grid_t·grid_h·grid_w` × `C·T·P·P`).
-    pub(crate) fn encode(&self, pixels: &[f32], grid_thw: [usize; 3]) -> Result<VisionFeatures> {
-        let [t, h, w] = grid_thw;
-        let n = t * h * w;
-        let x = Tensor::from_slice(pixels, (n, pixels.len() / n.max(1)), &self.device)?
-            .to_dtype(self.dtype)?;
+    /// The features of several images, encoded together: every product runs on the
+    /// patches of all of them (a few large matrix products instead of many small ones,
+    /// each of which would stream the whole weight from memory), attention within each
+    /// frame. Each image's features are what encoding it alone gives.
+    pub(crate) fn encode_batch(
+        &self,
+        images: &[(&[f32], [usize; 3])],
+    ) -> Result<Vec<VisionFeatures>> {
+        let mut patches = Vec::with_capacity(images.len());
+        let mut positions = Vec::with_capacity(images.len());
+        let (mut cos, mut sin) = (Vec::new(), Vec::new());
+        let mut segments = Vec::new();
+        let mut first = 0;
+        for &(pixels, grid_thw) in images {
+            let [t, h, w] = grid_thw;
+            let n = t * h * w;
+            patches.push(Tensor::from_slice(
+                pixels,
+                (n, pixels.len() / n.max(1)),
+                &self.device,
+            )?);
+            positions.push(self.positions(grid_thw)?);
+            let (c, s) = self.rotary(grid_thw)?;
+            cos.push(c);
+            sin.push(s);
+            // Attention runs per frame (cu_seqlens in transformers); an image has one.
+            segments.extend((0..t).map(|f| (first + f * h * w, h * w)));
+            first += n;
+        }
+        let x = Tensor::cat(&patches, 0)?.to_dtype(self.dtype)?;
         let x = x
             .broadcast_matmul(&self.patch_w.t()?)?
             .broadcast_add(&self.patch_b)?;
-        let x = (x + self.positions(grid_thw)?)?;
-        let (cos, sin) = self.rotary(grid_thw)?;
-        let mut x = x;
+        let mut x = (x + Tensor::cat(&positions, 0)?)?;
+        let (cos, sin) = (Tensor::cat(&cos, 0)?, Tensor::cat(&sin, 0)?);
         let mut deepstack = Vec::with_capacity(self.deepstack.len());
-        // Attention runs per frame (cu_seqlens in transformers); an image has one.
         for (i, blk) in self.blocks.iter().enumerate() {
-            x = if t == 1 {
-                blk.forward(&x, &cos, &sin)?
-            } else {
-                let per = h * w;
-                let frames = (0..t)
-                    .map(|f| {
-                        blk.forward(
-                            &x.narrow(0, f * per, per)?,
-                            &cos.narrow(0, f * per, per)?,
-                            &sin.narrow(0, f * per, per)?,
-                        )
-                    })
-                    .collect::<Result<Vec<_>>>()?;
-                Tensor::cat(&frames, 0)?
-            };
+            x = blk.forward(&x, &cos, &sin, &segments)?;
             for (layer, m) in &self.deepstack {
                 if *layer == i {
                     deepstack.push(m.forward(&x)?);
                 }
             }
         }
-        Ok(VisionFeatures {
-            embeds: self.merger.forward(&x)?,
-            deepstack,
-        })
+        let embeds = self.merger.forward(&x)?;
+        // Each image's merged rows: its patches over the merge block's area.
+        let unit = self.cfg.spatial_merge_size * self.cfg.spatial_merge_size;
+        let mut out = Vec::with_capacity(images.len());
+        let mut row = 0;
+        for &(_, [t, h, w]) in images {
+            let rows = t * h * w / unit;
+            let part = |f: &Tensor| f.narrow(0, row, rows)?.copy();
+            out.push(VisionFeatures {
+                embeds: part(&embeds)?,
+                deepstack: deepstack
+                    .iter()
+                    .map(part)
+                    .collect::<candle_core::Result<_>>()?,
+            });
+            row += rows;
+        }
+        Ok(out)
     }
 
     /// (row, col) of each patch in merge-block order, repeated per frame.

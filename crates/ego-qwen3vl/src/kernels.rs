@@ -1,0 +1,293 @@
+//! Element-wise CPU kernels over f32 slices, vectorised and spread over rayon's threads:
+//! the exponential, a softmax row, and the two MLP activations.
+//!
+//! candle runs its unary maps (`gelu`, `silu`) on one thread through libm, which left one
+//! of two cores idle for a fifth of the vision tower (issue 22's profile). Here every
+//! loop is branch-free arithmetic compiled inside `pulp`'s run-time dispatch, so it runs
+//! as AVX-512 or AVX2 where the CPU has them and falls back to scalar code elsewhere.
+
+use candle_core::{CpuStorage, Result, Storage, Tensor};
+use rayon::prelude::*;
+
+/// Elements per rayon task: large enough that a task is microseconds, not nanoseconds.
+const CHUNK: usize = 1 << 14;
+
+const LOG2E: f32 = std::f32::consts::LOG2_E;
+/// ln 2 split in two (Cody–Waite), so `x − n·ln 2` loses no bits.
+const LN2_HI: f32 = 0.693_359_4;
+const LN2_LO: f32 = -2.121_944_4e-4;
+/// 1.5 · 2²³: adding it rounds an f32 of magnitude < 2²² to the nearest integer.
+const ROUND: f32 = 12_582_912.0;
+
+/// eˣ, within 2 ulp of the exact value for x in [−87.3, 88.3]; smaller arguments give
+/// about 1e-38, larger ones about 2e38 (no infinities, no NaN for finite input).
+///
+/// Plain multiplies and adds, no `mul_add`: without the FMA instruction (outside
+/// [`vectorised`], or on an old CPU) `mul_add` is a libm call, 100 times slower.
+#[inline(always)]
+pub(crate) fn exp(x: f32) -> f32 {
+    let x = x.clamp(-87.3, 88.3);
+    let t = x * LOG2E + ROUND;
+    let n = t - ROUND;
+    // n·LN2_HI is exact (LN2_HI has 9 significant bits), so r keeps x's bits.
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Cephes' expf polynomial for e^r on [−ln2/2, ln2/2].
+    let p = ((((1.987_569_2e-4_f32 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 5e-1;
+    let er = p * (r * r) + r + 1.0;
+    // 2ⁿ from the rounding constant's low bits (they hold n + 2²²).
+    let bits = t.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127) << 23;
+    er * f32::from_bits(bits)
+}
+
+/// The tanh approximation of GELU (`gelu_pytorch_tanh`).
+#[inline(always)]
+fn gelu_tanh(x: f32) -> f32 {
+    const A: f32 = 0.797_884_6; // √(2/π)
+    let u = A * (x + 0.044_715 * x * x * x);
+    // tanh u = 1 − 2 / (e^{2u} + 1): exact limits ±1, no division by zero.
+    let tanh = 1.0 - 2.0 / (exp(2.0 * u) + 1.0);
+    0.5 * x * (1.0 + tanh)
+}
+
+/// erf x by Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7), odd-extended.
+#[inline(always)]
+fn erf(x: f32) -> f32 {
+    let a = x.abs();
+    let t = 1.0 / (1.0 + 0.327_591_1 * a);
+    let poly = ((((1.061_405_4 * t - 1.453_152_1) * t + 1.421_413_8) * t - 0.284_496_74) * t
+        + 0.254_829_6)
+        * t;
+    (1.0 - poly * exp(-a * a)).copysign(x)
+}
+
+/// GELU with the exact (erf) form, `nn.GELU()`.
+#[inline(always)]
+fn gelu_exact(x: f32) -> f32 {
+    0.5 * x * (1.0 + erf(x * std::f32::consts::FRAC_1_SQRT_2))
+}
+
+/// `x · σ(x)`.
+#[inline(always)]
+fn silu(x: f32) -> f32 {
+    x / (1.0 + exp(-x))
+}
+
+/// `out[i] = f(a[i], b[i])` as a `pulp` operation: the loop is compiled inside the
+/// dispatcher's target-feature function, so it runs as AVX-512 or AVX2 code where the
+/// CPU has them. (A closure handed to the dispatcher may not be inlined there, and then
+/// runs as scalar code; a struct's `with_simd` marked `inline(always)` always is.)
+struct Zip2<'a, F> {
+    out: &'a mut [f32],
+    a: &'a [f32],
+    b: &'a [f32],
+    f: F,
+}
+
+impl<F: Fn(f32, f32) -> f32> pulp::WithSimd for Zip2<'_, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for ((o, &a), &b) in self.out.iter_mut().zip(self.a).zip(self.b) {
+            *o = (self.f)(a, b);
+        }
+    }
+}
+
+/// `f(a[i], b[i])` for every element (`b` may be `a`), in parallel and vectorised.
+fn zip_map(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32 + Sync + Copy) -> Vec<f32> {
+    let mut out = vec![0f32; a.len()];
+    out.par_chunks_mut(CHUNK)
+        .zip(a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)))
+        .for_each(|(out, (a, b))| pulp::Arch::new().dispatch(Zip2 { out, a, b, f }));
+    out
+}
+
+/// The f32 values of a contiguous CPU tensor, or `None` (any other device, dtype or
+/// layout: the caller falls back to candle).
+fn with_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+    let (storage, layout) = t.storage_and_layout();
+    let Storage::Cpu(CpuStorage::F32(values)) = &*storage else {
+        return None;
+    };
+    let (start, end) = layout.contiguous_offsets()?;
+    Some(f(&values[start..end]))
+}
+
+/// GELU (tanh approximation) of a tensor; candle's own op where this kernel does not apply.
+pub(crate) fn gelu_pytorch_tanh(x: &Tensor) -> Result<Tensor> {
+    match with_f32(x, |v| zip_map(v, v, |x, _| gelu_tanh(x))) {
+        Some(out) => Tensor::from_vec(out, x.shape(), x.device()),
+        None => x.gelu(),
+    }
+}
+
+/// GELU (erf form) of a tensor; candle's own op where this kernel does not apply.
+pub(crate) fn gelu_erf(x: &Tensor) -> Result<Tensor> {
+    match with_f32(x, |v| zip_map(v, v, |x, _| gelu_exact(x))) {
+        Some(out) => Tensor::from_vec(out, x.shape(), x.device()),
+        None => x.gelu_erf(),
+    }
+}
+
+/// `silu(gate) · up`, in one pass; candle's ops where this kernel does not apply.
+pub(crate) fn silu_mul(gate: &Tensor, up: &Tensor) -> Result<Tensor> {
+    if gate.shape() == up.shape() {
+        let fused = with_f32(gate, |g| {
+            with_f32(up, |u| zip_map(g, u, |g, u| silu(g) * u))
+        });
+        if let Some(out) = fused.flatten() {
+            return Tensor::from_vec(out, gate.shape(), gate.device());
+        }
+    }
+    gate.silu()? * up
+}
+
+/// Lanes of the reductions below: independent partial results the compiler can keep in
+/// one vector register (a float sum or max in strict order cannot be vectorised).
+const LANES: usize = 16;
+
+#[inline(always)]
+fn max_of(values: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; LANES];
+    let mut chunks = values.chunks_exact(LANES);
+    for c in &mut chunks {
+        for (m, &v) in lanes.iter_mut().zip(c) {
+            *m = m.max(v);
+        }
+    }
+    let rest = chunks
+        .remainder()
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, f32::max);
+    lanes.iter().copied().fold(rest, f32::max)
+}
+
+#[inline(always)]
+fn sum_of(values: &[f32]) -> f32 {
+    let mut lanes = [0f32; LANES];
+    let mut chunks = values.chunks_exact(LANES);
+    for c in &mut chunks {
+        for (s, &v) in lanes.iter_mut().zip(c) {
+            *s += v;
+        }
+    }
+    chunks.remainder().iter().sum::<f32>() + lanes.iter().sum::<f32>()
+}
+
+/// One softmax row in place over its first `visible` entries; the rest are set to 0.
+#[inline(always)]
+pub(crate) fn softmax_prefix(row: &mut [f32], visible: usize) {
+    let (seen, hidden) = row.split_at_mut(visible.min(row.len()));
+    hidden.fill(0.0);
+    let max = max_of(seen);
+    for v in seen.iter_mut() {
+        *v = exp(*v - max);
+    }
+    let inv = 1.0 / sum_of(seen);
+    for v in seen {
+        *v *= inv;
+    }
+}
+
+/// [`softmax_prefix`] for a whole block of rows (`keys` wide), vectorised.
+pub(crate) fn softmax_rows(scores: &mut [f32], keys: usize, visible: impl Fn(usize) -> usize) {
+    pulp::Arch::new().dispatch(SoftmaxRows {
+        scores,
+        keys,
+        visible,
+    });
+}
+
+/// The loop of [`softmax_rows`] as a `pulp` operation: its body is compiled inside the
+/// dispatcher's target-feature function (a closure there may not be inlined, and then
+/// runs as scalar code).
+struct SoftmaxRows<'a, F> {
+    scores: &'a mut [f32],
+    keys: usize,
+    visible: F,
+}
+
+impl<F: Fn(usize) -> usize> pulp::WithSimd for SoftmaxRows<'_, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (i, row) in self.scores.chunks_mut(self.keys).enumerate() {
+            softmax_prefix(row, (self.visible)(i));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{DType, Device};
+
+    use super::*;
+
+    #[test]
+    fn exp_is_within_two_ulp_of_the_exact_value() {
+        let mut worst = 0f64;
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let exact = f64::from(x).exp();
+            let ulp = f64::from(f32::EPSILON) * exact;
+            worst = worst.max((f64::from(exp(x)) - exact).abs() / ulp);
+            x += 0.000_731;
+        }
+        assert!(worst <= 2.0, "worst error {worst} ulp");
+        assert!(exp(-200.0) > 0.0 && exp(-200.0) < 1e-37);
+        assert!(exp(200.0).is_finite() && exp(200.0) > 1e38);
+        assert!((exp(0.0) - 1.0).abs() < f32::EPSILON);
+    }
+
+    fn max_err(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_activations_equal_candles() {
+        let dev = Device::Cpu;
+        let x = (Tensor::randn(0f32, 3.0, (70, 1000), &dev).unwrap() - 0.5).unwrap();
+        let y = Tensor::randn(0f32, 1.0, (70, 1000), &dev).unwrap();
+        let gelu = gelu_pytorch_tanh(&x).unwrap();
+        assert!(max_err(&gelu, &x.gelu().unwrap()) < 2e-6);
+        let exact = gelu_erf(&x).unwrap();
+        assert!(max_err(&exact, &x.gelu_erf().unwrap()) < 2e-6);
+        assert!(max_err(&exact, &gelu) > 1e-4, "the two forms differ");
+        let fused = silu_mul(&x, &y).unwrap();
+        let want = (x.silu().unwrap() * &y).unwrap();
+        assert!(max_err(&fused, &want) < 2e-6);
+        // A strided view or another dtype goes through candle.
+        let t = x.t().unwrap();
+        assert!(max_err(&gelu_pytorch_tanh(&t).unwrap(), &t.gelu().unwrap()) < 1e-6);
+        let h = x.to_dtype(DType::BF16).unwrap();
+        let got = gelu_pytorch_tanh(&h).unwrap();
+        assert_eq!(got.dtype(), DType::BF16);
+    }
+
+    #[test]
+    fn a_softmax_prefix_sums_to_one_and_hides_the_rest() {
+        let mut row = vec![1.0, 2.0, 3.0, 50.0, -7.0];
+        softmax_prefix(&mut row, 3);
+        let e: Vec<f64> = [1.0f64, 2.0, 3.0].iter().map(|v| v.exp()).collect();
+        let s: f64 = e.iter().sum();
+        for (got, want) in row.iter().zip(&e) {
+            assert!((f64::from(*got) - want / s).abs() < 1e-7);
+        }
+        assert_eq!(&row[3..], &[0.0, 0.0]);
+    }
+}
