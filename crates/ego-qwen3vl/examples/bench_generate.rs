@@ -18,6 +18,7 @@ use ego_qwen3vl::{Engine, GenerateOptions, LoadOptions};
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
+    ego_qwen3vl::tune_mimalloc();
     let args: Vec<String> = std::env::args().collect();
     assert!(
         args.len() == 5,

@@ -32,6 +32,8 @@
 
 #![allow(clippy::doc_markdown)] // model vocabulary (LoRA, DoRA, RoPE, RMSNorm, head_dim) reads as words here
 
+#[cfg(feature = "mimalloc")]
+mod allocator;
 mod attention;
 mod checkpoint;
 mod config;
@@ -64,5 +66,7 @@ pub use self::policy::{NativePolicy, sample_messages};
 pub use self::processor::{ChatTemplate, ImageProcessor, ProcessedImage, resize_bicubic};
 pub use self::prompt::{Prompt, PromptLimits};
 pub use self::vision::VisionFeatures;
+#[cfg(feature = "mimalloc")]
+pub use self::allocator::tune_mimalloc;
 
 pub use candle_core::{DType, Device};
