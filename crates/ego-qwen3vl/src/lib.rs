@@ -32,7 +32,6 @@
 
 #![allow(clippy::doc_markdown)] // model vocabulary (LoRA, DoRA, RoPE, RMSNorm, head_dim) reads as words here
 
-#[cfg(feature = "mimalloc")]
 mod allocator;
 mod attention;
 mod checkpoint;
@@ -53,6 +52,7 @@ mod text;
 mod vision;
 mod vision_cache;
 
+pub use self::allocator::tune_mimalloc;
 pub use self::config::{
     AdapterConfig, Config, GenerationConfig, Modules, PixelRange, PreprocessorConfig,
     RopeParameters, TextConfig, TokenIds, VisionConfig,
@@ -66,7 +66,5 @@ pub use self::policy::{NativePolicy, sample_messages};
 pub use self::processor::{ChatTemplate, ImageProcessor, ProcessedImage, resize_bicubic};
 pub use self::prompt::{Prompt, PromptLimits};
 pub use self::vision::VisionFeatures;
-#[cfg(feature = "mimalloc")]
-pub use self::allocator::tune_mimalloc;
 
 pub use candle_core::{DType, Device};
