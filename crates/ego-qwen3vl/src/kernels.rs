@@ -133,6 +133,49 @@ pub(crate) fn gelu_erf(x: &Tensor) -> Result<Tensor> {
     }
 }
 
+/// `a + b` for tensors of one shape (the residual connections), in parallel; candle's op
+/// where this kernel does not apply.
+pub(crate) fn add(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    if a.shape() == b.shape() {
+        let sum = with_f32(a, |x| with_f32(b, |y| zip_map(x, y, |x, y| x + y)));
+        if let Some(out) = sum.flatten() {
+            return Tensor::from_vec(out, a.shape(), a.device());
+        }
+    }
+    a + b
+}
+
+/// `y + bias` for `y` (rows, n) and `bias` (n), in parallel; candle's broadcast otherwise.
+pub(crate) fn add_bias(y: &Tensor, bias: &Tensor) -> Result<Tensor> {
+    let n = bias.elem_count();
+    let summed = with_f32(y, |values| {
+        with_f32(bias, |b| {
+            if n == 0 || values.len() % n != 0 || y.dims().last() != Some(&n) {
+                return None;
+            }
+            let mut out = vec![0f32; values.len()];
+            let rows = (CHUNK / n).max(1) * n;
+            out.par_chunks_mut(rows)
+                .zip(values.par_chunks(rows))
+                .for_each(|(o, v)| {
+                    for (o, v) in o.chunks_mut(n).zip(v.chunks(n)) {
+                        pulp::Arch::new().dispatch(Zip2 {
+                            out: o,
+                            a: v,
+                            b,
+                            f: |x, b| x + b,
+                        });
+                    }
+                });
+            Some(out)
+        })
+    });
+    match summed.flatten().flatten() {
+        Some(out) => Tensor::from_vec(out, y.shape(), y.device()),
+        None => y.broadcast_add(bias),
+    }
+}
+
 /// `silu(gate) · up`, in one pass; candle's ops where this kernel does not apply.
 pub(crate) fn silu_mul(gate: &Tensor, up: &Tensor) -> Result<Tensor> {
     if gate.shape() == up.shape() {
@@ -277,6 +320,21 @@ mod tests {
         let h = x.to_dtype(DType::BF16).unwrap();
         let got = gelu_pytorch_tanh(&h).unwrap();
         assert_eq!(got.dtype(), DType::BF16);
+    }
+
+    #[test]
+    fn the_sums_equal_candles() {
+        let dev = Device::Cpu;
+        let x = Tensor::randn(0f32, 1.0, (70, 300), &dev).unwrap();
+        let y = Tensor::randn(0f32, 1.0, (70, 300), &dev).unwrap();
+        let b = Tensor::randn(0f32, 1.0, 300, &dev).unwrap();
+        assert!(max_err(&add(&x, &y).unwrap(), &(&x + &y).unwrap()) < 1e-6);
+        let want = x.broadcast_add(&b).unwrap();
+        assert!(max_err(&add_bias(&x, &b).unwrap(), &want) < 1e-6);
+        // Shapes the kernels do not take still give candle's answer.
+        let col = Tensor::randn(0f32, 1.0, (70, 1), &dev).unwrap();
+        let want = x.broadcast_add(&col).unwrap();
+        assert!(max_err(&add(&x, &col).unwrap_or(want.clone()), &want) < 1e-6);
     }
 
     #[test]

@@ -130,7 +130,7 @@ fn product(x2: &Tensor, w: &Layout, bias: Option<&Tensor>) -> candle_core::Resul
         Layout::Rows(w) => x2.matmul(&w.t()?)?,
     };
     match bias {
-        Some(b) => y.broadcast_add(b),
+        Some(b) => crate::kernels::add_bias(&y, b),
         None => Ok(y),
     }
 }

@@ -118,7 +118,7 @@ impl Layer {
             attend(&q, &k, &v, scale, Mask::Causal { offset })?
         };
         let o = o.transpose(1, 2)?.reshape((b, l, a.heads * a.head_dim))?;
-        let x = (x + a.o.forward(&o)?)?;
+        let x = crate::kernels::add(x, &a.o.forward(&o)?)?;
         let hx = self.post_norm.forward(&x)?;
         let gate = self.gate.forward(&hx)?;
         let up = self.up.forward(&hx)?;
@@ -126,7 +126,7 @@ impl Layer {
             Activation::Silu => crate::kernels::silu_mul(&gate, &up)?,
             act => (act.forward(&gate)? * up)?,
         })?;
-        Ok((x + m)?)
+        Ok(crate::kernels::add(&x, &m)?)
     }
 }
 

@@ -97,12 +97,12 @@ impl Block {
         } else {
             Tensor::cat(&frames, 0)?
         };
-        let x = (x + self.proj.forward(&o)?)?;
+        let x = crate::kernels::add(x, &self.proj.forward(&o)?)?;
         let m = self.fc2.forward(&activate(
             self.act,
             &self.fc1.forward(&self.norm2.forward(&x)?)?,
         )?)?;
-        Ok((x + m)?)
+        Ok(crate::kernels::add(&x, &m)?)
     }
 }
 
