@@ -6,6 +6,10 @@
 //! loop is branch-free arithmetic compiled inside `pulp`'s run-time dispatch, so it runs
 //! as AVX-512 or AVX2 where the CPU has them and falls back to scalar code elsewhere.
 
+// The per-element functions must inline into pulp's target-feature functions, or they run
+// as scalar code (measured: a non-inlined loop ran 8 times slower).
+#![allow(clippy::inline_always)]
+
 use candle_core::{CpuStorage, Result, Storage, Tensor};
 use rayon::prelude::*;
 
