@@ -115,25 +115,13 @@ mod tests {
     use candle_core::{Device, Tensor};
 
     use super::*;
+    use crate::test_support::max_err;
 
     fn random(shape: (usize, usize, usize, usize), seed: u64) -> Tensor {
         let mut rng = ego_rng::Rng::new(seed);
         let n = shape.0 * shape.1 * shape.2 * shape.3;
         let v: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
         Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
-    }
-
-    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
-        (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
     }
 
     /// The unchunked reference: one score matrix with the whole mask.
@@ -159,11 +147,11 @@ mod tests {
         // A budget of 2 rows × 3 heads × 41 keys forces 19 chunks.
         let budget = 2 * 3 * 41;
         let full = attend_within(&q, &k, &v, 0.3, Mask::Full, budget).unwrap();
-        assert!(max_diff(&full, &reference(&q, &k, &v, 0.3, None)) < 1e-6);
+        assert!(max_err(&full, &reference(&q, &k, &v, 0.3, None)) < 1e-6);
         let causal = attend_within(&q, &k, &v, 0.3, Mask::Causal { offset: 4 }, budget).unwrap();
-        assert!(max_diff(&causal, &reference(&q, &k, &v, 0.3, Some(4))) < 1e-6);
+        assert!(max_err(&causal, &reference(&q, &k, &v, 0.3, Some(4))) < 1e-6);
         assert!(
-            max_diff(&full, &causal) > 1e-3,
+            max_err(&full, &causal) > 1e-3,
             "the mask changes the answer"
         );
     }

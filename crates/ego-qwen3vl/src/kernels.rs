@@ -275,6 +275,7 @@ mod tests {
     use candle_core::{DType, Device};
 
     use super::*;
+    use crate::test_support::max_err;
 
     #[test]
     fn exp_is_within_two_ulp_of_the_exact_value() {
@@ -290,19 +291,6 @@ mod tests {
         assert!(exp(-200.0) > 0.0 && exp(-200.0) < 1e-37);
         assert!(exp(200.0).is_finite() && exp(200.0) > 1e38);
         assert!((exp(0.0) - 1.0).abs() < f32::EPSILON);
-    }
-
-    fn max_err(a: &Tensor, b: &Tensor) -> f32 {
-        (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
     }
 
     #[test]

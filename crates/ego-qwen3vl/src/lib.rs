@@ -48,6 +48,8 @@ mod processor;
 mod prompt;
 mod sampling;
 mod streaming;
+#[cfg(test)]
+mod test_support;
 mod text;
 mod vision;
 mod vision_cache;

@@ -170,21 +170,7 @@ pub(crate) fn linear(w: &Weights, name: &str, out: usize, inp: usize, bias: bool
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn max_err(a: &Tensor, b: &Tensor) -> f32 {
-        (a - b)
-            .unwrap()
-            .abs()
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .max(0)
-            .unwrap()
-            .to_dtype(DType::F32)
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
-    }
+    use crate::test_support::max_err;
 
     #[test]
     fn transposed_weights_and_split_rows_equal_candles_linear() {
