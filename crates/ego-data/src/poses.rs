@@ -202,6 +202,9 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
         .format
         .unwrap_or_else(|| detect_format(&config.trajectory, &text, config.kitti_fps));
     let poses = parse_trajectory(&text, &config.trajectory, format)?;
+    // Gravity is the trajectory's, from every pose: the same whichever frames are
+    // matched to it (a frame list's subset moved "down" by up to a degree on fr2_desk).
+    let down = mean_down(&poses);
     let max_gap = config
         .max_gap
         .unwrap_or(config.interval / DEFAULT_GAP_DIVISOR);
@@ -226,7 +229,6 @@ pub fn poses_unit(config: &PosesConfig, cx: &mut UnitContext<'_>) -> Result<()> 
         cx.skip("tracking_gap");
     }
     let t0 = poses[0].t;
-    let down = mean_down(&poses);
     let last_run = runs.len() - 1;
     for (r, run) in runs.iter().enumerate() {
         let seg = Segment {

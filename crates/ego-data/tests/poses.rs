@@ -497,17 +497,8 @@ fn up_axis(rows: &[[f64; 8]]) -> [f64; 3] {
 
 /// The camera's heading about `up`, degrees, against a fixed horizontal reference.
 fn heading_deg(r: &[f64; 8], up: [f64; 3]) -> f64 {
-    let flat = |v: [f64; 3]| {
-        let h = [
-            v[0] - up[0] * dot3(v, up),
-            v[1] - up[1] * dot3(v, up),
-            v[2] - up[2] * dot3(v, up),
-        ];
-        let l = dot3(h, h).sqrt();
-        [h[0] / l, h[1] / l, h[2] / l]
-    };
     let (_, f) = axes([r[4], r[5], r[6], r[7]]);
-    let (h, refx) = (flat(f), flat([1.0, 0.0, 0.0]));
+    let (h, refx) = (flat(f, up), flat([1.0, 0.0, 0.0], up));
     dot3(cross3(refx, h), up).atan2(dot3(refx, h)).to_degrees()
 }
 
@@ -528,18 +519,85 @@ fn turns_agree(what: &str, samples: usize, m: &ego_data::Manifest, mut diffs: Ve
 
 /// Degrees of turn in a label (left positive).
 fn label_yaw(text: &str) -> f64 {
+    label_along(text, ego_action::Axis::Yaw)
+}
+
+/// The signed amount a label gives along `axis` (turn left, move forward, left
+/// sidewalk, rise up positive).
+fn label_along(text: &str, axis: ego_action::Axis) -> f64 {
     ego_action::parse(text)
         .unwrap()
         .iter()
         .map(|a| match a {
-            ego_action::Action::Motion(m) => match m.kind() {
-                ego_action::MotionKind::TurnLeft => m.magnitude(),
-                ego_action::MotionKind::TurnRight => -m.magnitude(),
-                _ => 0.0,
-            },
+            ego_action::Action::Motion(m) if m.axis() == axis => m.signed(),
             _ => 0.0,
         })
         .sum()
+}
+
+/// The horizontal unit vector of `v` about `up`.
+fn flat(v: [f64; 3], up: [f64; 3]) -> [f64; 3] {
+    let h = [
+        v[0] - up[0] * dot3(v, up),
+        v[1] - up[1] * dot3(v, up),
+        v[2] - up[2] * dot3(v, up),
+    ];
+    let l = dot3(h, h).sqrt();
+    [h[0] / l, h[1] / l, h[2] / l]
+}
+
+/// Forward, leftward and upward metres of a walk through `points` (camera centre,
+/// horizontal heading): each step's displacement read in the heading it starts from,
+/// summed, as a body that turns while it walks would count it.
+fn walked(points: &[([f64; 3], [f64; 3])], up: [f64; 3]) -> [f64; 3] {
+    let mut sum = [0.0; 3];
+    for w in points.windows(2) {
+        let ((c0, h), (c1, _)) = (w[0], w[1]);
+        let d = [c1[0] - c0[0], c1[1] - c0[1], c1[2] - c0[2]];
+        sum[0] += dot3(d, h);
+        sum[1] += dot3(d, cross3(up, h));
+        sum[2] += dot3(d, up);
+    }
+    sum
+}
+
+/// The moves a label gives against the independent walk: within 2 cm where the label
+/// names the axis, and under the 0.1 m threshold (plus the 2 cm) where it leaves it
+/// out. Returns the labelled axes' differences.
+fn moves_agree(what: &str, label: &str, truth: [f64; 3]) -> Vec<f64> {
+    use ego_action::Axis;
+    let mut diffs = Vec::new();
+    for (axis, t) in [Axis::Forward, Axis::Lateral, Axis::Height]
+        .into_iter()
+        .zip(truth)
+    {
+        let got = label_along(label, axis);
+        if got == 0.0 {
+            assert!(
+                t.abs() < 0.12,
+                "{what}: `{label}` leaves out {axis:?} {t:.3} m"
+            );
+        } else {
+            assert!(
+                (got - t).abs() <= 0.02,
+                "{what}: `{label}` gives {axis:?} {got} m, the poses {t:.3} m"
+            );
+            diffs.push((got - t).abs());
+        }
+    }
+    diffs
+}
+
+/// Prints the move differences (centimetres) and requires some.
+fn report_moves(what: &str, mut diffs: Vec<f64>) {
+    diffs.sort_by(f64::total_cmp);
+    eprintln!(
+        "{what}: {} labelled moves, |label - independent| median {:.2} cm, max {:.2} cm",
+        diffs.len(),
+        100.0 * diffs.get(diffs.len() / 2).copied().unwrap_or(0.0),
+        100.0 * diffs.last().copied().unwrap_or(0.0)
+    );
+    assert!(!diffs.is_empty());
 }
 
 #[test]
@@ -585,17 +643,9 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
             .unwrap()
     };
     let up = up_axis(&rows);
-    let heading = |i: usize| {
-        let (_, f) = axes([rows[i][4], rows[i][5], rows[i][6], rows[i][7]]);
-        let h = [
-            f[0] - up[0] * dot3(f, up),
-            f[1] - up[1] * dot3(f, up),
-            f[2] - up[2] * dot3(f, up),
-        ];
-        let l = dot3(h, h).sqrt();
-        [h[0] / l, h[1] / l, h[2] / l]
-    };
-    let mut diffs = Vec::new();
+    let heading = |i: usize| flat(axes([rows[i][4], rows[i][5], rows[i][6], rows[i][7]]).1, up);
+    let centre = |i: usize| [rows[i][1], rows[i][2], rows[i][3]];
+    let (mut diffs, mut moves) = (Vec::new(), Vec::new());
     for pair in samples.windows(2) {
         let (a, b) = (index(&pair[0]), index(&pair[1]));
         if pair[0]["meta"]["segment"] != pair[1]["meta"]["segment"] {
@@ -613,6 +663,12 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
             assert!(got.signum() == truth.signum(), "{a}..{b}: {got} vs {truth}");
             diffs.push((got - truth).abs());
         }
+        let walk: Vec<_> = (a..=b).map(|i| (centre(i), heading(i))).collect();
+        moves.extend(moves_agree(
+            &format!("{a}..{b}"),
+            pair[0]["target"].as_str().unwrap(),
+            walked(&walk, up),
+        ));
     }
     // The frame before each gap has no sample.
     for &g in &gaps {
@@ -623,16 +679,13 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
         );
     }
     turns_agree("one image per pose", samples.len(), &m, diffs);
+    report_moves("one image per pose", moves);
 }
 
-#[test]
-fn frames_at_their_own_rate_take_the_pose_at_their_time() {
-    // The fr2_desk excerpt's poses (20 Hz after subsampling) with a frame list at 30 Hz
-    // over its span, as TUM's rgb.txt lists its camera images.
-    let (text, rows) = excerpt();
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::create_dir(dir.path().join("rgb")).unwrap();
-    let (start, end) = (rows[0][0], rows[rows.len() - 1][0]);
+/// Writes `dir/rgb.txt` and placeholder images `dir/rgb/NNNNN.png` at 30 Hz from `start`
+/// to `end`, as TUM's rgb.txt lists its camera images; returns their times.
+fn frame_list_at_30_hz(dir: &std::path::Path, start: f64, end: f64) -> Vec<f64> {
+    std::fs::create_dir(dir.join("rgb")).unwrap();
     let mut list = String::from("# timestamp filename\n");
     let mut times = Vec::new();
     let mut k = 0u32;
@@ -642,14 +695,22 @@ fn frames_at_their_own_rate_take_the_pose_at_their_time() {
             break;
         }
         let name = format!("rgb/{k:05}.png");
-        image::RgbImage::new(8, 6)
-            .save(dir.path().join(&name))
-            .unwrap();
+        image::RgbImage::new(8, 6).save(dir.join(&name)).unwrap();
         let _ = writeln!(list, "{t:.6} {name}");
         times.push(t);
         k += 1;
     }
-    std::fs::write(dir.path().join("rgb.txt"), &list).unwrap();
+    std::fs::write(dir.join("rgb.txt"), &list).unwrap();
+    times
+}
+
+#[test]
+fn frames_at_their_own_rate_take_the_pose_at_their_time() {
+    // The fr2_desk excerpt's poses (20 Hz after subsampling) with a frame list at 30 Hz
+    // over its span, as TUM's rgb.txt lists its camera images.
+    let (text, rows) = excerpt();
+    let dir = tempfile::tempdir().unwrap();
+    let times = frame_list_at_30_hz(dir.path(), rows[0][0], rows[rows.len() - 1][0]);
     let traj = dir.path().join("fr2_desk.tum");
     std::fs::write(&traj, &text).unwrap();
     let mut config = PosesConfig::new(
@@ -706,19 +767,48 @@ fn frames_at_their_own_rate_take_the_pose_at_their_time() {
         let name = s["meta"]["frame"].as_str().unwrap();
         times[name.trim_end_matches(".png").parse::<usize>().unwrap()]
     };
-    let mut diffs = Vec::new();
+    // The walk between two frames: the centre and heading at each frame's time (linear
+    // between its neighbouring poses) and at every pose in between.
+    let refx = flat([1.0, 0.0, 0.0], up);
+    let heading_vec = |deg: f64| {
+        let (s, c) = deg.to_radians().sin_cos();
+        let l = cross3(up, refx);
+        [
+            c * refx[0] + s * l[0],
+            c * refx[1] + s * l[1],
+            c * refx[2] + s * l[2],
+        ]
+    };
+    let centre_at = |t: f64| {
+        let i = rows.partition_point(|r| r[0] < t).clamp(1, rows.len() - 1);
+        let (a, b) = (&rows[i - 1], &rows[i]);
+        let s = ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);
+        [1, 2, 3].map(|k| a[k] + (b[k] - a[k]) * s)
+    };
+    let walk = |ta: f64, tb: f64| {
+        let mut points = vec![(centre_at(ta), heading_vec(heading_at(ta)))];
+        for r in rows.iter().filter(|r| r[0] > ta && r[0] < tb) {
+            points.push(([r[1], r[2], r[3]], heading_vec(heading_of_row(r))));
+        }
+        points.push((centre_at(tb), heading_vec(heading_at(tb))));
+        walked(&points, up)
+    };
+    let (mut diffs, mut moves) = (Vec::new(), Vec::new());
     for pair in samples.windows(2) {
         if pair[0]["meta"]["segment"] != pair[1]["meta"]["segment"] {
             continue;
         }
-        let mut truth = heading_at(time(&pair[1])) - heading_at(time(&pair[0]));
+        let (ta, tb) = (time(&pair[0]), time(&pair[1]));
+        let label = pair[0]["target"].as_str().unwrap();
+        let mut truth = heading_at(tb) - heading_at(ta);
         truth = (truth + 540.0).rem_euclid(360.0) - 180.0;
         if truth.abs() >= 6.0 {
-            let got = label_yaw(pair[0]["target"].as_str().unwrap());
-            diffs.push((got - truth).abs());
+            diffs.push((label_yaw(label) - truth).abs());
         }
+        moves.extend(moves_agree(&format!("{ta}..{tb}"), label, walk(ta, tb)));
     }
     turns_agree("30 Hz frame list", samples.len(), &m, diffs);
+    report_moves("30 Hz frame list", moves);
 }
 
 #[test]
