@@ -1,5 +1,6 @@
 //! `egoactor generate` on the tiny Qwen3-VL fixture: the greedy tokens transformers
-//! recorded, with and without the adapter, and a clear error for a missing checkpoint.
+//! recorded, with and without the adapter (and in bf16), a clear error for a missing
+//! checkpoint, and `--repeat`'s report.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
 
 use std::path::{Path, PathBuf};
@@ -39,6 +40,10 @@ fn messages_file() -> PathBuf {
 }
 
 fn generate(lora: Option<&Path>) -> serde_json::Value {
+    generate_with(lora, &["--json"])
+}
+
+fn generate_with(lora: Option<&Path>, extra: &[&str]) -> serde_json::Value {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_egoactor"));
     cmd.args(["generate", "--model-dir"])
         .arg(data().join("tiny"));
@@ -48,7 +53,8 @@ fn generate(lora: Option<&Path>) -> serde_json::Value {
     let out = cmd
         .arg("--messages")
         .arg(messages_file())
-        .args(["--max-new-tokens", "8", "--temperature", "0", "--json"])
+        .args(["--max-new-tokens", "8", "--temperature", "0"])
+        .args(extra)
         .output()
         .unwrap();
     assert!(
@@ -89,4 +95,57 @@ fn generate_names_a_missing_checkpoint_file() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("config.json"), "{err}");
+}
+
+#[test]
+fn repeat_reports_cold_and_warm_spreads_with_the_reference_tokens() {
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data().join("reference.json")).unwrap())
+            .unwrap();
+    let rep = generate_with(None, &["--repeat", "3", "--dtype", "f32"]);
+    assert_eq!(rep["device"], "Cpu");
+    assert_eq!(rep["dtype"], "f32");
+    assert_eq!(rep["repeat"], 3);
+    assert_eq!(rep["tokens"], r["greedy_base"]);
+    assert_eq!(rep["same_tokens"], true);
+    assert_eq!(rep["prompt_tokens"], 450);
+    // Cold: both images through the tower; warm: both from the cache.
+    assert_eq!(rep["cold"]["images_encoded"], 2);
+    assert_eq!(rep["cold"]["images_cached"], 0);
+    assert_eq!(rep["warm"]["images_encoded"], 0);
+    assert_eq!(rep["warm"]["images_cached"], 2);
+    assert_eq!(rep["warm"]["vision_ms"]["max"], 0.0);
+    for state in ["cold", "warm"] {
+        let s = &rep[state]["step_ms"];
+        let v = |k: &str| s[k].as_f64().unwrap();
+        assert!(v("min") > 0.0 && v("min") <= v("p50") && v("p50") <= v("p90"));
+        assert!(v("p90") <= v("max"), "{state}: {s}");
+    }
+    assert!(rep["cold"]["vision_ms"]["min"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bf16_on_the_cpu_keeps_the_reference_greedy_tokens() {
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data().join("reference.json")).unwrap())
+            .unwrap();
+    let g = generate_with(None, &["--json", "--dtype", "bf16"]);
+    assert_eq!(g["tokens"], r["greedy_base"]);
+}
+
+#[test]
+fn repeat_and_dtype_values_out_of_range_are_refused() {
+    for bad in [["--repeat", "0"], ["--dtype", "f8"]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_egoactor"))
+            .args(["generate", "--model-dir"])
+            .arg(data().join("tiny"))
+            .arg("--messages")
+            .arg(messages_file())
+            .args(bad)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(bad[0]), "{err}");
+    }
 }

@@ -303,6 +303,22 @@ impl Engine {
         self.merged
     }
 
+    /// The compute dtype.
+    pub fn dtype(&self) -> DType {
+        self.dtype
+    }
+
+    /// Where it runs.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Forgets the vision features of every frame seen so far, so the next request
+    /// encodes all its images (a cold step, as in a benchmark).
+    pub fn clear_vision_cache(&mut self) {
+        self.cache.clear();
+    }
+
     /// Renders the chat template (generation prompt added).
     pub fn render(&self, messages: &[Message]) -> Result<String> {
         let (view, _) = template_view(messages);

@@ -89,6 +89,12 @@ impl VisionCache {
         self.map.get(k).cloned()
     }
 
+    /// Forgets every frame.
+    pub(crate) fn clear(&mut self) {
+        self.map.clear();
+        self.order.clear();
+    }
+
     pub(crate) fn put(&mut self, k: CacheKey, v: Arc<VisionFeatures>) {
         if self.cap == 0 {
             return;

@@ -51,6 +51,9 @@ pub struct PolicyArgs {
     /// Run the native model on the CPU even when CUDA is available.
     #[arg(long)]
     pub cpu: bool,
+    /// The native model's compute dtype.
+    #[arg(long, value_enum, default_value_t = super::generate::ModelDtype::Auto)]
+    pub dtype: super::generate::ModelDtype,
 }
 
 impl PolicyArgs {
@@ -107,7 +110,12 @@ impl PolicyArgs {
             .model_dir
             .as_deref()
             .context("--policy native needs --model-dir DIR")?;
-        let engine = super::generate::load(dir, self.lora.as_deref(), self.cpu)?;
+        let engine = super::generate::load(&super::generate::EngineChoice {
+            model_dir: dir,
+            lora: self.lora.as_deref(),
+            cpu: self.cpu,
+            dtype: self.dtype,
+        })?;
         let options = GenerateOptions {
             temperature: self.temperature,
             max_new_tokens: self.max_new_tokens as usize,

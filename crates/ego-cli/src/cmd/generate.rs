@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use ego_context::{ImageOptions, Prompt, Sample};
-use ego_qwen3vl::{Device, Engine, GenerateOptions, LoadOptions, Message};
+use ego_qwen3vl::{DType, Device, Engine, GenerateOptions, LoadOptions, Message};
 
 /// Loads a Hugging Face Qwen3-VL checkpoint (and a PEFT low-rank adapter) and answers one
 /// chat request or EgoActing sample in-process; prints the text, or with `--json`
@@ -53,6 +53,56 @@ pub struct Args {
     /// Run on the CPU even when built with CUDA.
     #[arg(long)]
     pub cpu: bool,
+    /// Compute dtype of the weights and activations.
+    #[arg(long, value_enum, default_value_t = ModelDtype::Auto)]
+    pub dtype: ModelDtype,
+    /// Generate exactly `--max-new-tokens` tokens, past the end-of-turn token (for
+    /// benchmarks: a random-weight model stops anywhere).
+    #[arg(long)]
+    pub ignore_eos: bool,
+    /// Answer the request this many more times after a warm-up, each with the vision
+    /// cache cleared (cold) and then warm, and print the timings' p50 and p90 as JSON
+    /// instead of the answer.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeat: Option<u32>,
+}
+
+/// `--dtype`: the engine's compute precision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModelDtype {
+    /// f32 on the CPU, bf16 on CUDA.
+    Auto,
+    /// 32-bit floats.
+    F32,
+    /// bfloat16 (weights and activations).
+    Bf16,
+    /// IEEE half precision.
+    F16,
+}
+
+impl ModelDtype {
+    /// The engine's dtype; `None` lets it choose by device.
+    pub fn dtype(self) -> Option<DType> {
+        match self {
+            ModelDtype::Auto => None,
+            ModelDtype::F32 => Some(DType::F32),
+            ModelDtype::Bf16 => Some(DType::BF16),
+            ModelDtype::F16 => Some(DType::F16),
+        }
+    }
+}
+
+/// How to load an engine: the options every command that runs the native model shares.
+#[derive(Debug, Clone)]
+pub struct EngineChoice<'a> {
+    /// The checkpoint folder.
+    pub model_dir: &'a Path,
+    /// A low-rank adapter (`LoRA`) to merge.
+    pub lora: Option<&'a Path>,
+    /// CPU even with CUDA.
+    pub cpu: bool,
+    /// Compute dtype.
+    pub dtype: ModelDtype,
 }
 
 /// The device a command runs on: CUDA 0 when built with `cuda` and present, else CPU.
@@ -63,25 +113,22 @@ pub fn device(cpu: bool) -> anyhow::Result<Device> {
     Device::cuda_if_available(0).context("cannot open the CUDA device")
 }
 
-/// Loads the engine for `model_dir` with `lora`.
-pub fn load(model_dir: &Path, lora: Option<&Path>, cpu: bool) -> anyhow::Result<Engine> {
-    load_with(model_dir, lora, cpu, LoadOptions::default().vision_cache)
+/// Loads the engine `choice` names, with the default vision-feature cache.
+pub fn load(choice: &EngineChoice<'_>) -> anyhow::Result<Engine> {
+    load_with(choice, LoadOptions::default().vision_cache)
 }
 
 /// [`load`] with a vision-feature cache of `vision_cache` frames.
-pub fn load_with(
-    model_dir: &Path,
-    lora: Option<&Path>,
-    cpu: bool,
-    vision_cache: usize,
-) -> anyhow::Result<Engine> {
+pub fn load_with(choice: &EngineChoice<'_>, vision_cache: usize) -> anyhow::Result<Engine> {
     let options = LoadOptions {
-        lora: lora.map(Path::to_path_buf),
-        device: device(cpu)?,
+        lora: choice.lora.map(Path::to_path_buf),
+        device: device(choice.cpu)?,
+        dtype: choice.dtype.dtype(),
         vision_cache,
         ..LoadOptions::default()
     };
-    Engine::load(model_dir, &options).with_context(|| format!("loading {}", model_dir.display()))
+    Engine::load(choice.model_dir, &options)
+        .with_context(|| format!("loading {}", choice.model_dir.display()))
 }
 
 fn read_messages(path: &Path) -> anyhow::Result<Vec<Message>> {
@@ -109,17 +156,28 @@ impl Args {
             }
             (None, None) => anyhow::bail!("give --messages or --sample"),
         };
-        let mut engine = load(&self.model_dir, self.lora.as_deref(), self.cpu)?;
+        let mut engine = load(&EngineChoice {
+            model_dir: &self.model_dir,
+            lora: self.lora.as_deref(),
+            cpu: self.cpu,
+            dtype: self.dtype,
+        })?;
         let options = GenerateOptions {
             max_new_tokens: self.max_new_tokens,
             temperature: self.temperature,
             top_p: self.top_p,
             top_k: self.top_k,
             seed: self.seed,
-            stop_at_eos: true,
+            stop_at_eos: !self.ignore_eos,
         };
-        let g = engine.generate(&messages, &options)?;
         let mut out = std::io::stdout().lock();
+        if let Some(n) = self.repeat {
+            let report = super::generate_repeat::repeat(&mut engine, &messages, &options, n)?;
+            serde_json::to_writer(&mut out, &report)?;
+            writeln!(out)?;
+            return Ok(());
+        }
+        let g = engine.generate(&messages, &options)?;
         if self.json {
             serde_json::to_writer(&mut out, &g)?;
             writeln!(out)?;

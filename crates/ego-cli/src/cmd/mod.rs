@@ -7,6 +7,7 @@ pub mod data;
 pub mod episode_args;
 pub mod f1;
 pub mod generate;
+pub mod generate_repeat;
 pub mod parse;
 pub mod plan;
 pub mod prompt;

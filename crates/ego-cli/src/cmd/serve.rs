@@ -72,6 +72,9 @@ pub struct Args {
     /// Run on the CPU even when built with CUDA.
     #[arg(long)]
     pub cpu: bool,
+    /// Compute dtype of the weights and activations.
+    #[arg(long, value_enum, default_value_t = super::generate::ModelDtype::Auto)]
+    pub dtype: super::generate::ModelDtype,
 }
 
 impl Args {
@@ -102,12 +105,13 @@ impl Args {
         // Room for every open session's selected frames (13, and the history picks that
         // come next) besides the stateless requests'.
         let vision_cache = 64 + 16 * self.max_sessions as usize;
-        let mut engine = super::generate::load_with(
-            &self.model_dir,
-            self.lora.as_deref(),
-            self.cpu,
-            vision_cache,
-        )?;
+        let choice = super::generate::EngineChoice {
+            model_dir: &self.model_dir,
+            lora: self.lora.as_deref(),
+            cpu: self.cpu,
+            dtype: self.dtype,
+        };
+        let mut engine = super::generate::load_with(&choice, vision_cache)?;
         if let Some(n) = &self.name {
             engine = engine.with_name(n.clone());
         }

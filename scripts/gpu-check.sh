@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# The one-call GPU check (issue 13): correctness of the CUDA build on the tiny fixture,
+# then a Qwen3-VL-4B-shaped EgoActing step through the engine and through transformers
+# on the same card, all figures into one JSON file. Needs no network: the binary from
+# scripts/build-cuda.sh, Python with torch, transformers and safetensors (the GPU
+# machine's), and Qwen3's tokenizer.json.
+#
+#   scripts/gpu-check.sh [--bin FILE] [--out DIR] [--tokenizer DIR] [--cpu] [ARGS...]
+#
+# --bin defaults to target-gpu/egoactor, --tokenizer to target-gpu/tokenizer (copy both
+# there before carrying the working tree to the GPU machine), --out to $OUT or
+# /tmp/gpu-check. Without a GPU (no nvidia-smi, or --cpu) it runs the same checks on the
+# CPU with a small checkpoint. Further ARGS go to scripts/gpu_check.py (--repeat N,
+# --preset P, --skip-speed). Exit status: 0 when the correctness checks pass.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bin=target-gpu/egoactor
+tok=target-gpu/tokenizer
+out="${OUT:-/tmp/gpu-check}"
+cpu=()
+rest=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --bin) bin="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --tokenizer) tok="$2"; shift 2 ;;
+    --cpu) cpu=(--cpu); shift ;;
+    *) rest+=("$1"); shift ;;
+  esac
+done
+python="${PYTHON:-python3}"
+[ -x "$bin" ] || { echo "error: no binary at $bin (scripts/build-cuda.sh builds it)" >&2; exit 2; }
+if [ ${#cpu[@]} -eq 0 ] && ! nvidia-smi -L >/dev/null 2>&1; then
+  echo "no GPU found (nvidia-smi): checking on the CPU instead"
+  cpu=(--cpu)
+fi
+
+# The CUDA 13 libraries the binary needs (libcudart, libcublas(Lt), libcurand, libnvrtc)
+# from the Python environment's NVIDIA wheels (PyTorch's), ahead of any system copies.
+libdirs="$("$python" - <<'EOF'
+import glob, os, site, sys
+roots = site.getsitepackages() + [site.getusersitepackages()]
+want = ("libcudart.so.13", "libcublas.so.13", "libcublasLt.so.13", "libcurand.so.10", "libnvrtc.so.13")
+dirs = []
+for r in roots:
+    for w in want:
+        for hit in glob.glob(os.path.join(r, "nvidia", "**", w), recursive=True):
+            d = os.path.dirname(hit)
+            if d not in dirs:
+                dirs.append(d)
+print(":".join(dirs))
+EOF
+)"
+export LD_LIBRARY_PATH="${libdirs}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+echo "== binary $bin; CUDA libraries from: ${libdirs:-none found}"
+missing="$(ldd "$bin" | awk '/not found/ {print $1}' | tr '\n' ' ')"
+[ -z "$missing" ] || echo "warning: the loader cannot find: $missing" >&2
+tok_args=()
+[ -f "$tok/tokenizer.json" ] && tok_args=(--tokenizer "$tok")
+mkdir -p "$out"
+exec "$python" scripts/gpu_check.py --bin "$bin" --out "$out" "${cpu[@]}" "${tok_args[@]}" "${rest[@]}"
