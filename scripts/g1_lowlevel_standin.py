@@ -3,7 +3,8 @@
 
 It speaks the robot's low-level types (unitree_hg::msg::dds_, the IDL of
 unitree_sdk2 / unitree_sdk2_python, written out again here): it publishes the
-body state on rt/lowstate and each hand's state on rt/dex3/<side>/state, and
+body state on rt/lowstate and each hand's state on rt/dex3/<side>/state (or
+rt/lf/dex3/<side>/state with --dex3-state-prefix rt/lf/dex3), and
 reads the arm command on rt/arm_sdk and the hand commands on
 rt/dex3/<side>/cmd. Its joints move: an arm joint goes toward
 (1 - w) * walking pose + w * command, w the arm_sdk weight in motor_cmd[29].q,
@@ -243,6 +244,9 @@ def main():
     ap.add_argument("--silent-after", type=float, default=-1.0)
     ap.add_argument("--stuck", type=int, default=-1, help="a body motor that does not move")
     ap.add_argument("--lifetime", type=float, default=60.0)
+    ap.add_argument("--dex3-state-prefix", default="rt/dex3", choices=["rt/dex3", "rt/lf/dex3"],
+                    help="where the hand states go: rt/dex3/<side>/state, or rt/lf/dex3/<side>/state "
+                         "as Unitree's C++ Dex3 example reads them")
     args = ap.parse_args()
 
     dp = DomainParticipant(args.domain)
@@ -253,7 +257,7 @@ def main():
     hands = {}
     for side in ("left", "right"):
         hands[side] = (
-            DataWriter(dp, Topic(dp, f"rt/dex3/{side}/state", HandState_), qos=wqos),
+            DataWriter(dp, Topic(dp, f"{args.dex3_state_prefix}/{side}/state", HandState_), qos=wqos),
             DataReader(dp, Topic(dp, f"rt/dex3/{side}/cmd", HandCmd_), qos=rqos),
         )
     log = open(args.log, "a", buffering=1)

@@ -111,8 +111,10 @@ def is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def check(service, api_id, p):
-    """Returns None when the request is well formed, else what is wrong."""
+def check(service, api_id, p, arm_key="action_id"):
+    """Returns None when the request is well formed, else what is wrong. The arm service
+    reads its preset id from `arm_key` alone, as a firmware does: `action_id` (Unitree's
+    C++ G1ArmActionClient) or `data` (the Python SDK's); other keys are ignored."""
     if service == "sport":
         if api_id == 7001:
             return None if p == {} else "GetFsmId takes {}"
@@ -134,8 +136,8 @@ def check(service, api_id, p):
         return f"unknown sport api {api_id}"
     if service == "arm":
         if api_id == 7106:
-            ok = set(p) == {"action_id"} and is_int(p["action_id"])
-            return None if ok else "ExecuteAction takes {action_id:int}"
+            ok = is_int(p.get(arm_key))
+            return None if ok else f"ExecuteAction reads {{{arm_key}:int}}"
         return f"unknown arm api {api_id}"
     if service == "voice":
         if api_id == 1001:
@@ -150,6 +152,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--domain", type=int, required=True)
     ap.add_argument("--services", default="sport,arm,voice")
+    ap.add_argument("--arm-reads", choices=["action_id", "data"], default="action_id",
+                    help="the key the arm service reads its preset id from")
     ap.add_argument("--log", required=True)
     ap.add_argument("--silent-after", type=int, default=-1)
     ap.add_argument("--fail-after", type=int, default=-1)
@@ -183,7 +187,7 @@ def main():
                 h = req.header
                 try:
                     p = json.loads(req.parameter) if req.parameter else {}
-                    err = check(service, h.identity.api_id, p) if isinstance(p, dict) \
+                    err = check(service, h.identity.api_id, p, args.arm_reads) if isinstance(p, dict) \
                         else "parameter is not a JSON object"
                 except ValueError as e:
                     p, err = req.parameter, f"parameter is not JSON: {e}"

@@ -43,7 +43,7 @@ sys.path.insert(0, str(FIXTURE))
 # bf16 keeps 8 bits of mantissa: the tiny fixture's logits (|x| < 2) move by up to a few
 # hundredths through 8 layers; a greedy token only flips where the top two are closer
 # than that, and the fixture's margins (reference.json) are wider.
-BF16_LOGIT_TOLERANCE = 0.1
+BF16_LOGIT_TOLERANCE = 0.05
 F32_LOGIT_TOLERANCE = 1e-3
 
 

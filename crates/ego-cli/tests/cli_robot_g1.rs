@@ -61,7 +61,10 @@ fn dry_run_prints_each_request_as_one_json_object() {
     }
     let stop = json!({"velocity": [0.0, 0.0, 0.0], "duration": 1.0});
     let wave = lines.iter().position(|l| l["service"] == "arm").unwrap();
-    assert_eq!(lines[wave]["parameter"], json!({"action_id": 26}));
+    assert_eq!(
+        lines[wave]["parameter"],
+        json!({"action_id": 26, "data": 26})
+    );
     assert_eq!(
         lines[wave - 1]["parameter"],
         stop,
@@ -286,9 +289,9 @@ fn a_robot_episode_on_loopback() {
             .any(|r| r["api_id"] == 7105 && r["parameter"]["velocity"][0].as_f64().unwrap() > 0.0)
     );
     assert!(
-        requests
-            .iter()
-            .any(|r| r["service"] == "arm" && r["parameter"] == json!({"action_id": 26}))
+        requests.iter().any(
+            |r| r["service"] == "arm" && r["parameter"] == json!({"action_id": 26, "data": 26})
+        )
     );
     let last = requests.last().unwrap();
     assert_eq!(

@@ -22,18 +22,25 @@ pub(crate) const API_SET_STAND_HEIGHT: i64 = 7104;
 pub(crate) const API_SET_VELOCITY: i64 = 7105;
 /// Loco: arm task, `{"data": id}` (0 wave hand, 1 wave and turn, 2/3 shake hand start/end).
 pub(crate) const API_SET_ARM_TASK: i64 = 7106;
-/// Arm: run a preset action, `{"action_id": id}`.
+/// Arm: run a preset action, `{"action_id": id, "data": id}` ([`arm_action`]).
 pub(crate) const API_ARM_EXECUTE_ACTION: i64 = 7106;
 /// Voice: text to speech, `{"index", "speaker_id", "text"}`.
 pub(crate) const API_VOICE_TTS: i64 = 1001;
 
 /// FSM: zero torque (limp).
-#[allow(dead_code)] // the SDK's id, named beside the others; never sent
 pub(crate) const FSM_ZERO_TORQUE: i64 = 0;
 /// FSM: damp (the emergency stop: joints damped, the robot sinks).
 pub(crate) const FSM_DAMP: i64 = 1;
+/// FSM: squat (`G1LocoClient::Squat`).
+pub(crate) const FSM_SQUAT: i64 = 2;
+/// FSM: sit (`G1LocoClient::Sit`).
+pub(crate) const FSM_SIT: i64 = 3;
 /// FSM: stand up.
 pub(crate) const FSM_STAND_UP: i64 = 4;
+/// The modes unitree_sdk2's `g1_loco_client.hpp` names that are not walking (zero torque,
+/// damp, squat, sit, stand up): never accepted as walking modes.
+pub(crate) const FSM_NOT_WALKING: [i64; 5] =
+    [FSM_ZERO_TORQUE, FSM_DAMP, FSM_SQUAT, FSM_SIT, FSM_STAND_UP];
 /// FSM: start (the walking controller).
 pub(crate) const FSM_START: i64 = 500;
 
@@ -189,13 +196,15 @@ impl Loco {
     }
 }
 
-/// Arm service 7106 `{"action_id": id}` (unitree_sdk2's C++ client; some
-/// Python versions send `{"data": id}`).
+/// Arm service 7106 with the id under both keys, `{"action_id": id, "data": id}`:
+/// unitree_sdk2's C++ `G1ArmActionClient` sends `action_id` and the Python SDK's
+/// `G1ArmActionClient.ExecuteAction` sends `data`, and a service reads its own key, so
+/// one request serves firmware that follows either.
 pub fn arm_action(action_id: i64) -> RpcRequest {
     RpcRequest::new(
         ARM_SERVICE,
         API_ARM_EXECUTE_ACTION,
-        json!({ "action_id": action_id }),
+        json!({ "action_id": action_id, "data": action_id }),
     )
 }
 
@@ -224,7 +233,10 @@ mod tests {
         );
         assert_eq!(l.damp().parameter, json!({"data": 1}));
         assert_eq!(arm_action(26).topic(), "rt/api/arm/request");
-        assert_eq!(arm_action(26).parameter, json!({"action_id": 26}));
+        assert_eq!(
+            arm_action(26).parameter,
+            json!({"action_id": 26, "data": 26})
+        );
         assert_eq!(tts(1, 0, "hi").api_id, 1001);
         assert_eq!(response_topic("voice"), "rt/api/voice/response");
         assert!(status_meaning(3204).contains("parameter"));

@@ -1,7 +1,8 @@
 //! The G1's arms and Dex3-1 hands over DDS: GR00T's action chunks executed
 //! through arm_sdk (`rt/arm_sdk`, blended with the walking controller by a
 //! weight) and the hands' command topics, with the body and hand states read
-//! back from `rt/lowstate` and `rt/dex3/<side>/state`.
+//! back from `rt/lowstate` and `rt/dex3/<side>/state` or `rt/lf/dex3/<side>/state`
+//! (whichever the robot publishes; the newest sample of the two).
 //!
 //! A streaming thread publishes at [`ArmConfig::command_hz`] while the arms are
 //! engaged, as Unitree's examples and teleoperation code do, so the arms are
@@ -138,7 +139,8 @@ struct Targets {
 #[derive(Default)]
 struct Shared {
     low: Option<(f64, LowState)>,
-    hands: [Option<(f64, HandState)>; 2],
+    /// Each hand's newest state: when it came, on which of [`Side::state_topics`], and it.
+    hands: [Option<(f64, usize, HandState)>; 2],
     /// Where the joints should go.
     target: Targets,
     /// What was last sent.
@@ -174,18 +176,23 @@ impl Shared {
         now: f64,
         max_age: f64,
     ) -> std::result::Result<&HandState, String> {
-        let topic = side.state_topic();
+        let topics = side.state_topics();
         match &self.hands[side as usize] {
-            None => Err(format!("no hand state on {topic} yet")),
-            Some((t, _)) if now - t > max_age => Err(format!(
-                "hand state on {topic} is {:.3} s old (limit {max_age:.3} s)",
+            None => Err(format!(
+                "no hand state on {} or {} yet",
+                topics[0], topics[1]
+            )),
+            Some((t, k, _)) if now - t > max_age => Err(format!(
+                "hand state on {} is {:.3} s old (limit {max_age:.3} s)",
+                topics[*k],
                 now - t
             )),
-            Some((_, s)) if s.motor_state.len() < HAND_MOTORS => Err(format!(
-                "hand state on {topic} has {} motors, expected {HAND_MOTORS}",
+            Some((_, k, s)) if s.motor_state.len() < HAND_MOTORS => Err(format!(
+                "hand state on {} has {} motors, expected {HAND_MOTORS}",
+                topics[*k],
                 s.motor_state.len()
             )),
-            Some((_, s)) => Ok(s),
+            Some((_, _, s)) => Ok(s),
         }
     }
 
@@ -217,7 +224,10 @@ struct Endpoints {
     arm_sdk: LowWriter,
     hand_cmd: [HandWriter; 2],
     low_state: LowReader,
-    hand_state: [HandReader; 2],
+    /// Per hand, a reader on each of [`Side::state_topics`].
+    hand_state: [[HandReader; 2]; 2],
+    /// Per hand and topic, whether a sample was seen (logged once).
+    hand_seen: [[bool; 2]; 2],
 }
 
 fn two<T>(v: Vec<T>, what: &str) -> Result<[T; 2]> {
@@ -262,19 +272,23 @@ impl Endpoints {
         let mut hand_cmd = Vec::new();
         let mut hand_state = Vec::new();
         for side in Side::BOTH {
-            let (c, s) = (side.cmd_topic(), side.state_topic());
+            let c = side.cmd_topic();
             let t = topic(&c, HAND_CMD_TYPE, true)?;
             hand_cmd.push(
                 publisher
                     .create_datawriter_no_key_cdr::<HandCmd>(&t, Some(stream_qos(true)))
                     .map_err(|e| dds_err("writer", &c, e))?,
             );
-            let t = topic(&s, HAND_STATE_TYPE, false)?;
-            hand_state.push(
-                subscriber
-                    .create_datareader_no_key_cdr::<HandState>(&t, Some(stream_qos(false)))
-                    .map_err(|e| dds_err("reader", &s, e))?,
-            );
+            let mut readers = Vec::new();
+            for s in side.state_topics() {
+                let t = topic(&s, HAND_STATE_TYPE, false)?;
+                readers.push(
+                    subscriber
+                        .create_datareader_no_key_cdr::<HandState>(&t, Some(stream_qos(false)))
+                        .map_err(|e| dds_err("reader", &s, e))?,
+                );
+            }
+            hand_state.push(two(readers, "hand state readers")?);
         }
         Ok(Endpoints {
             _participant: participant.clone(),
@@ -282,6 +296,7 @@ impl Endpoints {
             hand_cmd: two(hand_cmd, "hand writers")?,
             low_state,
             hand_state: two(hand_state, "hand readers")?,
+            hand_seen: [[false; 2]; 2],
         })
     }
 
@@ -291,8 +306,15 @@ impl Endpoints {
             shared.low = Some((now, s.into_value()));
         }
         for side in Side::BOTH {
-            while let Ok(Some(s)) = self.hand_state[side as usize].take_next_sample() {
-                shared.hands[side as usize] = Some((now, s.into_value()));
+            for (k, reader) in self.hand_state[side as usize].iter_mut().enumerate() {
+                while let Ok(Some(s)) = reader.take_next_sample() {
+                    shared.hands[side as usize] = Some((now, k, s.into_value()));
+                    let seen = &mut self.hand_seen[side as usize][k];
+                    if !*seen {
+                        *seen = true;
+                        tracing::info!("{} hand state on {}", side.name(), side.state_topics()[k]);
+                    }
+                }
             }
         }
     }
@@ -733,7 +755,7 @@ mod tests {
         };
         let mut s = Shared {
             low: Some((0.0, low)),
-            hands: [Some((0.0, hand.clone())), Some((0.0, hand))],
+            hands: [Some((0.0, 0, hand.clone())), Some((0.0, 1, hand))],
             ..Shared::default()
         };
         let (m, w) = s.measured(0.0, 1.0).unwrap();

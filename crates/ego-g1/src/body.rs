@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use ego_runtime::{Body, Clock, CommandOutcome, Odometry, Pose, Segment, StopCause, StopHandle};
 use serde::{Deserialize, Serialize};
 
-use crate::api::{FSM_DAMP, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
+use crate::api::{FSM_DAMP, FSM_NOT_WALKING, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
 use crate::error::{Error, Result};
 use crate::head::Head;
 use crate::rpc::{Rpc, call_ok};
@@ -32,11 +32,18 @@ pub struct BodyConfig {
     pub state_max_age_s: f64,
     /// How often the FSM mode is read while walking, seconds (default 1.0).
     pub fsm_check_s: f64,
-    /// FSM ids in which the robot walks (default 500 start, 501 walking).
+    /// FSM ids in which the robot walks ([`DEFAULT_WALKING_FSM`]); `--enable` refuses a
+    /// robot in any other mode, and so does every FSM read while walking.
     pub walking_fsm: Vec<i64>,
     /// How often the stop flag is checked while a slice runs, seconds (default 0.01).
     pub poll_s: f64,
 }
+
+/// The walking modes accepted by default: 500, the mode unitree_sdk2's
+/// `G1LocoClient::Start()` sets (`g1_loco_client.hpp`), and 501, which the robot reports
+/// while walking after it. Walk-run mode (801, used by G1 community code; not named in
+/// unitree_sdk2) is accepted only when asked for (`--walking-fsm 500,501,801`).
+pub const DEFAULT_WALKING_FSM: [i64; 2] = [FSM_START, 501];
 
 impl Default for BodyConfig {
     fn default() -> BodyConfig {
@@ -47,7 +54,7 @@ impl Default for BodyConfig {
             rpc_timeout_s: 0.25,
             state_max_age_s: 0.5,
             fsm_check_s: 1.0,
-            walking_fsm: vec![FSM_START, 501],
+            walking_fsm: DEFAULT_WALKING_FSM.to_vec(),
             poll_s: 0.01,
         }
     }
@@ -69,6 +76,22 @@ impl BodyConfig {
                     message: format!("must be finite and > 0, got {v}"),
                 });
             }
+        }
+        if self.walking_fsm.is_empty() {
+            return Err(Error::Config {
+                field: "walking_fsm",
+                message: "needs at least one walking mode".into(),
+            });
+        }
+        if let Some(bad) =
+            (self.walking_fsm.iter()).find(|f| FSM_NOT_WALKING.contains(f) || **f < 0)
+        {
+            return Err(Error::Config {
+                field: "walking_fsm",
+                message: format!(
+                    "{bad} is not a walking mode (0 zero torque, 1 damp, 2 squat, 3 sit and 4 stand up never are)"
+                ),
+            });
         }
         if self.slice_s + self.deadman_margin_s > 2.0 {
             return Err(Error::Config {

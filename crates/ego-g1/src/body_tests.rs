@@ -179,3 +179,41 @@ fn odometry_is_dead_reckoned_with_its_yaw_wrapped() {
     );
     assert!((yaw - ego_runtime::wrap_angle(7.5)).abs() < 1e-6, "{yaw}");
 }
+
+#[test]
+fn walking_modes_are_configurable_and_never_a_resting_one() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    // A robot in walk-run mode (801) is refused by default and accepted when asked for.
+    rec.call(&Loco::default().set_fsm(801), 1.0).unwrap();
+    let mut b = body(&rec, &clock);
+    let e = ego_runtime::error_chain(&b.enable().unwrap_err());
+    assert!(e.contains("801"), "{e}");
+    let config = BodyConfig {
+        walking_fsm: vec![500, 501, 801],
+        ..BodyConfig::default()
+    };
+    let mut b = G1Body::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        Box::new(NoHead),
+        config,
+    )
+    .unwrap();
+    b.enable().unwrap();
+    b.command(&seg(0.2, 0.0, 0.2)).unwrap();
+    for bad in [vec![], vec![500, 1], vec![0], vec![4, 801], vec![-5]] {
+        let config = BodyConfig {
+            walking_fsm: bad.clone(),
+            ..BodyConfig::default()
+        };
+        let e = G1Body::new(
+            Arc::new(rec.clone()),
+            Arc::new(clock.clone()),
+            Box::new(NoHead),
+            config,
+        )
+        .err()
+        .unwrap_or_else(|| panic!("{bad:?} accepted"));
+        assert!(e.to_string().contains("walking"), "{bad:?}: {e}");
+    }
+}

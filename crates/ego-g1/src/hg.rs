@@ -55,9 +55,15 @@ impl Side {
         format!("rt/dex3/{}/cmd", self.name())
     }
 
-    /// `rt/dex3/<side>/state`.
-    pub fn state_topic(self) -> String {
-        format!("rt/dex3/{}/state", self.name())
+    /// The topics a hand's state may come on: `rt/dex3/<side>/state` (the robot's
+    /// hand service as the Python SDK reads it) and `rt/lf/dex3/<side>/state` (the
+    /// low-frequency copy Unitree's C++ Dex3 example subscribes to). The driver reads
+    /// both and uses the newest sample.
+    pub fn state_topics(self) -> [String; 2] {
+        [
+            format!("rt/dex3/{}/state", self.name()),
+            format!("rt/lf/dex3/{}/state", self.name()),
+        ]
     }
 }
 

@@ -7,8 +7,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::api::{
-    API_ARM_EXECUTE_ACTION, ARM_FACE_WAVE, ARM_HIGH_WAVE, ARM_RELEASE, ARM_SERVICE, ARM_SHAKE_HAND,
-    RpcRequest,
+    ARM_FACE_WAVE, ARM_HIGH_WAVE, ARM_RELEASE, ARM_SHAKE_HAND, RpcRequest, arm_action,
 };
 use crate::error::{Error, Result};
 
@@ -43,10 +42,11 @@ pub struct PresetTable {
 }
 
 fn arm(action_id: i64, wait_s: f64) -> PresetStep {
+    let request = arm_action(action_id);
     PresetStep {
-        service: ARM_SERVICE.into(),
-        api_id: API_ARM_EXECUTE_ACTION,
-        parameter: serde_json::json!({ "action_id": action_id }),
+        service: request.service,
+        api_id: request.api_id,
+        parameter: request.parameter,
         wait_s,
     }
 }
@@ -106,6 +106,7 @@ mod tests {
     fn defaults_and_toml() {
         let t = PresetTable::default();
         assert_eq!(t.get("say_hi").unwrap()[0].parameter["action_id"], 26);
+        assert_eq!(t.get("say_hi").unwrap()[0].parameter["data"], 26);
         assert_eq!(t.get("shake_hands").unwrap().len(), 2);
         assert!(t.get("nod").is_none());
         let t = PresetTable::from_toml(

@@ -224,3 +224,23 @@ fn a_stuck_elbow_is_a_tracking_fault() {
     let err = err.expect("the stuck elbow was noticed");
     assert!(err.contains("right elbow"), "{err}");
 }
+
+#[test]
+fn hand_states_on_the_low_frequency_topics_are_read_too() {
+    // Unitree's C++ Dex3 example reads rt/lf/dex3/<side>/state; a robot that publishes
+    // only there must not look like one without hands.
+    let Some(_peer) = standin(26, &["--dex3-state-prefix", "rt/lf/dex3"]) else {
+        return;
+    };
+    let mut arms = arms(
+        26,
+        ArmConfig {
+            max_state_age_s: STATE_AGE_S,
+            ..ArmConfig::default()
+        },
+    );
+    let state = arms.state().unwrap();
+    assert_eq!(state.len(), 4);
+    assert_eq!(state[2].len(), 7, "left hand");
+    assert_eq!(state[3].len(), 7, "right hand");
+}

@@ -159,7 +159,7 @@ fn every_request_reaches_the_standin_well_formed_and_is_answered() {
     assert_eq!(arm["topic"], "rt/api/arm/request");
     assert_eq!(
         (arm["api_id"].as_i64(), &arm["parameter"]),
-        (Some(7106), &json!({"action_id": 26}))
+        (Some(7106), &json!({"action_id": 26, "data": 26}))
     );
     let tts = good.iter().find(|e| e["service"] == "voice").unwrap();
     assert_eq!(tts["topic"], "rt/api/voice/request");
@@ -222,4 +222,31 @@ fn a_failing_standin_stops_the_body_and_reports() {
         json!([0.0, 0.0, 0.0])
     );
     b.stop(&StopCause::Fault(e)).unwrap_err();
+}
+
+#[test]
+fn arm_presets_are_accepted_by_services_that_read_either_key() {
+    // Unitree's C++ arm client sends {"action_id": id}, its Python SDK {"data": id}; a
+    // firmware reads its own key. The driver's request carries both.
+    for (domain, key, other) in [(24u16, "action_id", "data"), (25, "data", "action_id")] {
+        let Some(peer) = standin(domain, &["--services", "sport,arm", "--arm-reads", key]) else {
+            return;
+        };
+        let rpc = connect(domain, &["sport", "arm"]);
+        let t = Instant::now();
+        while let Err(e) = call_ok(rpc.as_ref(), &arm_action(26), 0.3) {
+            assert!(t.elapsed() < Duration::from_secs(10), "{key}: {e}");
+        }
+        // The other firmware's form alone is refused by this one (3204, bad parameter).
+        let only_other = ego_g1::RpcRequest::new("arm", 7106, json!({ other: 26 }));
+        let e = call_ok(rpc.as_ref(), &only_other, 1.0).unwrap_err();
+        assert!(e.to_string().contains("3204"), "{key}: {e}");
+        let log = peer.wait_entries(3);
+        let arm: Vec<_> = log.iter().filter(|e| e["service"] == "arm").collect();
+        assert!(
+            arm.iter()
+                .any(|e| e["error"].is_null() && e["parameter"][key] == 26),
+            "{key}: {arm:?}"
+        );
+    }
 }

@@ -46,9 +46,9 @@ fn presets_become_arm_actions_with_their_holds() {
     assert_eq!(
         sent,
         [
-            ("arm".into(), 7106, json!({"action_id": 26})),
-            ("arm".into(), 7106, json!({"action_id": 27})),
-            ("arm".into(), 7106, json!({"action_id": 99})),
+            ("arm".into(), 7106, json!({"action_id": 26, "data": 26})),
+            ("arm".into(), 7106, json!({"action_id": 27, "data": 27})),
+            ("arm".into(), 7106, json!({"action_id": 99, "data": 99})),
         ]
     );
     assert!(

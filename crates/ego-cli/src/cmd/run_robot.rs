@@ -46,6 +46,13 @@ pub struct RobotArgs {
     /// Arm the body: without it every motion command is refused.
     #[arg(long)]
     pub enable: bool,
+    /// FSM modes in which the robot counts as walking: 500 (`unitree_sdk2`'s
+    /// `G1LocoClient::Start`) and 501 (reported while walking after it); add 801 for
+    /// walk-run mode. `--enable` refuses a robot in any other mode; 0-4 (zero torque,
+    /// damp, squat, sit, stand up) are refused here.
+    #[arg(long, value_name = "IDS", value_delimiter = ',', default_values_t = ego_g1::DEFAULT_WALKING_FSM,
+          value_parser = clap::value_parser!(i64).range(5..=100_000))]
+    pub walking_fsm: Vec<i64>,
     /// The G1 image server, e.g. <tcp://192.168.123.164:5555>, or a V4L2 device
     /// (/dev/video0; needs a build with `--features v4l2`).
     #[arg(long, value_name = "URL")]
@@ -152,6 +159,7 @@ impl RobotArgs {
         BodyConfig {
             service: self.loco_service.clone(),
             rpc_timeout_s: self.rpc_timeout,
+            walking_fsm: self.walking_fsm.clone(),
             ..BodyConfig::default()
         }
     }
