@@ -37,6 +37,16 @@ pub enum Error {
         /// What the code means, as unitree_sdk2 names it.
         meaning: &'static str,
     },
+    /// No loco service answered the FSM probe.
+    #[error("no loco service answered GetFsmId within {waited_s:.1} s (tried {tried:?}): {last}")]
+    NoLocoService {
+        /// The service names probed.
+        tried: Vec<String>,
+        /// How long it probed, seconds.
+        waited_s: f64,
+        /// The last error.
+        last: String,
+    },
     /// A motion command while the body is disarmed.
     #[error(
         "the G1 body is disarmed: call enable() (the `--enable` flag) before commanding motion"

@@ -37,7 +37,7 @@ pub use self::head::{Head, LineHead, NoHead};
 pub use self::network::DdsNetwork;
 pub use self::presets::{PresetStep, PresetTable};
 pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
-pub use self::rpc::{Recorder, Reply, Rpc, Scripted, call_ok};
+pub use self::rpc::{LOCO_SERVICES, Recorder, Reply, Rpc, Scripted, call_ok, probe_loco_service};
 pub use self::skills::{G1Skills, Manipulator};
 pub use self::speech::{Espeak, Mute, Speaker, VoiceService};
 #[cfg(feature = "v4l2")]

@@ -40,6 +40,38 @@ pub fn call_ok(rpc: &dyn Rpc, req: &RpcRequest, timeout_s: f64) -> Result<Reply>
     Ok(reply)
 }
 
+/// The loco service names a G1 may answer on: `sport` (unitree_sdk2's `G1LocoClient`,
+/// firmware with `ai_sport` 8.2 and later) and `loco` (older firmware).
+pub const LOCO_SERVICES: [&str; 2] = ["sport", "loco"];
+
+/// Which of `candidates` answers a `GetFsmId` (the loco services' harmless probe),
+/// asking each in turn every `per_try_s` until one answers or `wait_s` has passed.
+/// The robot's firmware, not the SDK, decides the name, so it is found, not guessed.
+pub fn probe_loco_service(
+    rpc: &dyn Rpc,
+    candidates: &[&str],
+    per_try_s: f64,
+    wait_s: f64,
+) -> Result<String> {
+    let start = std::time::Instant::now();
+    let mut last = String::from("nothing tried");
+    loop {
+        for &service in candidates {
+            match rpc.call(&crate::api::Loco::new(service).get_fsm(), per_try_s) {
+                Ok(_) => return Ok(service.to_string()),
+                Err(e) => last = e.to_string(),
+            }
+        }
+        if start.elapsed().as_secs_f64() >= wait_s || candidates.is_empty() {
+            return Err(Error::NoLocoService {
+                tried: candidates.iter().map(|s| (*s).to_string()).collect(),
+                waited_s: start.elapsed().as_secs_f64(),
+                last,
+            });
+        }
+    }
+}
+
 /// What a [`Recorder`] does with a request after the scripted ones run out.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Scripted {

@@ -250,3 +250,29 @@ fn arm_presets_are_accepted_by_services_that_read_either_key() {
         );
     }
 }
+
+#[test]
+fn the_loco_service_name_is_found_by_probing() {
+    // Firmware with ai_sport 8.2 and later answers on `sport`, older firmware on `loco`.
+    for (domain, served) in [(27u16, "loco"), (28, "sport")] {
+        let services = format!("{served},arm");
+        let Some(_peer) = standin(domain, &["--services", &services]) else {
+            return;
+        };
+        let mut network = DdsNetwork::domain(domain);
+        if let Ok(name) = std::env::var("EGO_G1_DDS_INTERFACE") {
+            network = network.on_interface(name);
+        }
+        let participant = network.participant().unwrap();
+        let rpc = DdsRpc::new(&participant, &["sport", "loco", "arm"]).unwrap();
+        let found = ego_g1::probe_loco_service(&rpc, &ego_g1::LOCO_SERVICES, 0.3, 15.0).unwrap();
+        assert_eq!(found, served);
+    }
+    // Nothing answers on a name no robot serves: a clear error naming what was tried.
+    let participant = DdsNetwork::domain(29).participant().unwrap();
+    let rpc = DdsRpc::new(&participant, &["nobody"]).unwrap();
+    let e = ego_g1::probe_loco_service(&rpc, &["nobody"], 0.2, 0.5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nobody") && e.contains("GetFsmId"), "{e}");
+}

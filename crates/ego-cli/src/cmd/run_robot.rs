@@ -40,8 +40,9 @@ pub struct RobotArgs {
     /// DDS discovery and multicast use only its addresses. Default: every interface.
     #[arg(long, value_name = "NAME")]
     pub interface: Option<String>,
-    /// Name of the loco service: sport (the C++ SDK) or loco (some Python SDK versions).
-    #[arg(long, default_value = "sport")]
+    /// Name of the loco service: auto (probe which answers), sport or loco. The robot's
+    /// firmware decides it (`ai_sport` 8.2 and later answer on sport), not the SDK.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "sport", "loco"])]
     pub loco_service: String,
     /// Arm the body: without it every motion command is refused.
     #[arg(long)]
@@ -155,9 +156,10 @@ impl RobotArgs {
         })
     }
 
-    fn body_config(&self) -> BodyConfig {
+    /// The body's settings; `service` is the loco service the robot answers on.
+    fn body_config(&self, service: &str) -> BodyConfig {
         BodyConfig {
-            service: self.loco_service.clone(),
+            service: service.to_string(),
             rpc_timeout_s: self.rpc_timeout,
             walking_fsm: self.walking_fsm.clone(),
             ..BodyConfig::default()
@@ -204,11 +206,16 @@ impl RobotArgs {
         let rpc: Arc<dyn Rpc> = Arc::new(recorder);
         // A clock that moves only when slept on: the plan's timing without the wait.
         let clock: Arc<dyn Clock> = Arc::new(ManualClock::new());
+        // No robot to probe: `auto` prints the requests as the current firmware's `sport`.
+        let service = match self.loco_service.as_str() {
+            "auto" => ego_g1::LOCO_SERVICES[0],
+            one => one,
+        };
         let mut body = G1Body::new(
             Arc::clone(&rpc),
             Arc::clone(&clock),
             self.head()?,
-            self.body_config(),
+            self.body_config(service),
         )?;
         body.enable()?;
         let mut skills = G1Skills::new(
@@ -260,14 +267,22 @@ impl RobotArgs {
             interface: self.interface.clone(),
         };
         let participant = network.participant()?;
-        let dds = DdsRpc::new(&participant, &[self.loco_service.as_str(), "arm", "voice"])?;
+        let candidates: Vec<&str> = match self.loco_service.as_str() {
+            "auto" => ego_g1::LOCO_SERVICES.to_vec(),
+            one => vec![one],
+        };
+        let mut services = candidates.clone();
+        services.extend(["arm", "voice"]);
+        let dds = DdsRpc::new(&participant, &services)?;
         let rpc: Arc<dyn Rpc> = Arc::new(dds);
-        wait_for_robot(rpc.as_ref(), &self.loco_service)?;
+        let service = ego_g1::probe_loco_service(rpc.as_ref(), &candidates, 0.5, 15.0)
+            .context("waiting for the G1")?;
+        eprintln!("the G1 answers on the `{service}` loco service");
         let mut body = G1Body::new(
             Arc::clone(&rpc),
             Arc::clone(&clock),
             self.head()?,
-            self.body_config(),
+            self.body_config(&service),
         )?;
         if self.enable {
             body.enable().context("enabling the G1 body")?;
@@ -400,20 +415,4 @@ fn open_camera(
         max_age_s,
         5.0,
     )?))
-}
-
-/// Discovery: requests written before the participants have met are lost, so
-/// probe with `GetFsmId` until one is answered (15 s at most).
-fn wait_for_robot(rpc: &dyn Rpc, service: &str) -> anyhow::Result<()> {
-    let probe = ego_g1::Loco::new(service).get_fsm();
-    let start = std::time::Instant::now();
-    loop {
-        match rpc.call(&probe, 0.5) {
-            Ok(_) => return Ok(()),
-            Err(e) if start.elapsed().as_secs_f64() > 15.0 => {
-                bail!("no answer from the G1's `{service}` service in 15 s: {e}")
-            }
-            Err(_) => {}
-        }
-    }
 }
