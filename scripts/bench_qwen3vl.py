@@ -155,13 +155,13 @@ def messages(paths):
     return [{"role": "user", "content": content}]
 
 
-def torch_run(model_dir: Path, msgs, new_tokens: int):
-    tok = AutoTokenizer.from_pretrained(model_dir)
-    ip = Qwen2VLImageProcessorPil.from_pretrained(model_dir)
+def torch_inputs(tok, ip, msgs):
+    """transformers' inputs for `msgs` (the chat template, the image processor, the image
+    pads expanded to each image's token count): (the tokenizer's encoding, the model's
+    keyword arguments)."""
     images = [Image.open(c["path"]).convert("RGB") for c in msgs[0]["content"] if c["type"] == "image"]
     view = [{"role": "user", "content": [{"type": "image"} if c["type"] == "image" else c
                                          for c in msgs[0]["content"]]}]
-    t0 = time.perf_counter()
     text = tok.apply_chat_template(view, chat_template=CHAT_TEMPLATE, add_generation_prompt=True, tokenize=False)
     pix = ip(images=images, return_tensors="pt")
     parts = text.split("<|image_pad|>")
@@ -172,6 +172,14 @@ def torch_run(model_dir: Path, msgs, new_tokens: int):
     inputs = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"],
               "mm_token_type_ids": (enc["input_ids"] == 151655).int(),
               "pixel_values": pix["pixel_values"], "image_grid_thw": pix["image_grid_thw"]}
+    return enc, inputs
+
+
+def torch_run(model_dir: Path, msgs, new_tokens: int):
+    tok = AutoTokenizer.from_pretrained(model_dir)
+    ip = Qwen2VLImageProcessorPil.from_pretrained(model_dir)
+    t0 = time.perf_counter()
+    enc, inputs = torch_inputs(tok, ip, msgs)
     prep = time.perf_counter() - t0
     t0 = time.perf_counter()
     model = Qwen3VLForConditionalGeneration.from_pretrained(model_dir, dtype=torch.float32).eval()

@@ -104,8 +104,7 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
     import torch
     from transformers import AutoTokenizer, GenerationConfig, Qwen3VLForConditionalGeneration
     from transformers.models.qwen2_vl.image_processing_pil_qwen2_vl import Qwen2VLImageProcessorPil
-    from PIL import Image
-    from make_fixture import CHAT_TEMPLATE  # noqa: E402
+    from bench_qwen3vl import torch_inputs
     sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
     dtype = torch.bfloat16 if device == "cuda" else torch.float32
     tok = AutoTokenizer.from_pretrained(model_dir)
@@ -115,9 +114,6 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
         model_dir, dtype=dtype, attn_implementation="sdpa").to(device).eval()
     sync()
     load_ms = (time.perf_counter() - t0) * 1e3
-    images = [Image.open(c["path"]).convert("RGB") for c in msgs[0]["content"] if c["type"] == "image"]
-    view = [{"role": "user", "content": [{"type": "image"} if c["type"] == "image" else c
-                                         for c in msgs[0]["content"]]}]
 
     class Clock:
         def __init__(self):
@@ -133,17 +129,8 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
     runs = []
     for k in range(repeat + 1):
         t0 = time.perf_counter()
-        text = tok.apply_chat_template(view, chat_template=CHAT_TEMPLATE, add_generation_prompt=True,
-                                       tokenize=False)
-        pix = ip(images=images, return_tensors="pt")
-        parts = text.split("<|image_pad|>")
-        expanded = parts[0]
-        for g, rest in zip(pix["image_grid_thw"].tolist(), parts[1:]):
-            expanded += "<|image_pad|>" * (g[0] * g[1] * g[2] // 4) + rest
-        enc = tok([expanded], return_tensors="pt")
-        inputs = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"],
-                  "mm_token_type_ids": (enc["input_ids"] == 151655).int(),
-                  "pixel_values": pix["pixel_values"].to(dtype), "image_grid_thw": pix["image_grid_thw"]}
+        enc, inputs = torch_inputs(tok, ip, msgs)
+        inputs["pixel_values"] = inputs["pixel_values"].to(dtype)
         inputs = {k2: v.to(device) for k2, v in inputs.items()}
         sync()
         prepare = time.perf_counter() - t0
