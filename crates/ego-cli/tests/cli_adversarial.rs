@@ -303,6 +303,43 @@ fn options_out_of_range_are_usage_errors_naming_the_range() {
 }
 
 #[test]
+fn resting_fsm_modes_and_unknown_loco_services_are_refused_before_anything_is_sent() {
+    let dry = [
+        "run",
+        "--robot",
+        "g1",
+        "--dry-run",
+        "--actions",
+        "Move forward 0.2 meters",
+    ];
+    // Damp (1) or stand-up (4) as "walking" would let the body move a robot that is not
+    // walking; an unknown service name would probe nothing.
+    for (flag, value, says) in [
+        ("--walking-fsm", "500,1", "5..=100000"),
+        ("--walking-fsm", "4", "5..=100000"),
+        ("--walking-fsm", "500,x", "invalid digit"),
+        ("--loco-service", "sports", "possible values"),
+    ] {
+        let mut args = dry.to_vec();
+        args.extend([flag, value]);
+        let o = egoactor(&args, b"");
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o.stderr));
+        assert!(o.stdout.is_empty(), "{args:?} sent: {}", text(&o.stdout));
+        assert!(
+            text(&o.stderr).contains(flag) && text(&o.stderr).contains(says),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+    }
+    // Walk-run mode may be added; the dry run then plans as before.
+    let mut args = dry.to_vec();
+    args.extend(["--walking-fsm", "500,501,801"]);
+    let o = egoactor(&args, b"");
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(!moving_requests(&text(&o.stdout)).is_empty());
+}
+
+#[test]
 fn negative_numbers_are_values_not_flags() {
     let o = egoactor(&["f1", "-1 meters", "1 meters"], b"");
     assert!(o.status.success(), "{}", text(&o.stderr));
