@@ -176,20 +176,21 @@ impl Shared {
         now: f64,
         max_age: f64,
     ) -> std::result::Result<&HandState, String> {
-        let topics = side.state_topics();
+        // Every tick asks: the topic names are built only for an error.
+        let topics = || side.state_topics();
         match &self.hands[side as usize] {
-            None => Err(format!(
-                "no hand state on {} or {} yet",
-                topics[0], topics[1]
-            )),
+            None => {
+                let [a, b] = topics();
+                Err(format!("no hand state on {a} or {b} yet"))
+            }
             Some((t, k, _)) if now - t > max_age => Err(format!(
                 "hand state on {} is {:.3} s old (limit {max_age:.3} s)",
-                topics[*k],
+                topics()[*k],
                 now - t
             )),
             Some((_, k, s)) if s.motor_state.len() < HAND_MOTORS => Err(format!(
                 "hand state on {} has {} motors, expected {HAND_MOTORS}",
-                topics[*k],
+                topics()[*k],
                 s.motor_state.len()
             )),
             Some((_, _, s)) => Ok(s),

@@ -156,6 +156,15 @@ impl RobotArgs {
         })
     }
 
+    /// The loco service names to try, most likely first: both for `auto`, else the one
+    /// named.
+    fn loco_candidates(&self) -> Vec<&str> {
+        match self.loco_service.as_str() {
+            "auto" => ego_g1::LOCO_SERVICES.to_vec(),
+            one => vec![one],
+        }
+    }
+
     /// The body's settings; `service` is the loco service the robot answers on.
     fn body_config(&self, service: &str) -> BodyConfig {
         BodyConfig {
@@ -207,10 +216,7 @@ impl RobotArgs {
         // A clock that moves only when slept on: the plan's timing without the wait.
         let clock: Arc<dyn Clock> = Arc::new(ManualClock::new());
         // No robot to probe: `auto` prints the requests as the current firmware's `sport`.
-        let service = match self.loco_service.as_str() {
-            "auto" => ego_g1::LOCO_SERVICES[0],
-            one => one,
-        };
+        let service = self.loco_candidates()[0];
         let mut body = G1Body::new(
             Arc::clone(&rpc),
             Arc::clone(&clock),
@@ -267,10 +273,7 @@ impl RobotArgs {
             interface: self.interface.clone(),
         };
         let participant = network.participant()?;
-        let candidates: Vec<&str> = match self.loco_service.as_str() {
-            "auto" => ego_g1::LOCO_SERVICES.to_vec(),
-            one => vec![one],
-        };
+        let candidates = self.loco_candidates();
         let mut services = candidates.clone();
         services.extend(["arm", "voice"]);
         let dds = DdsRpc::new(&participant, &services)?;
