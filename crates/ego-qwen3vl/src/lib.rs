@@ -34,6 +34,8 @@
 
 mod allocator;
 mod attention;
+#[cfg(feature = "openblas")]
+mod blas;
 mod checkpoint;
 mod config;
 mod engine;

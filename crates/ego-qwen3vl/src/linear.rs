@@ -12,6 +12,10 @@
 //!
 //! The tied `lm_head` keeps the embedding's row layout ([`Dense::rows`]): it only ever
 //! multiplies one row, and a transposed copy would double the largest matrix.
+//!
+//! With the `openblas` feature, f32 weights on the CPU stay as stored, (out, in), and
+//! every product runs through OpenBLAS (`crate::blas`), which splits rows and outputs
+//! over the threads itself.
 
 use candle_core::{D, DType, Device, Module, Tensor, WithDType};
 use rayon::prelude::*;
@@ -92,6 +96,13 @@ fn split(out: usize, inp: usize) -> Vec<(usize, usize)> {
 impl Dense {
     /// `weight` (out, in) and an optional `bias` (out), stored transposed.
     pub(crate) fn new(weight: &Tensor, bias: Option<Tensor>) -> Result<Dense> {
+        if blas_takes(weight) {
+            return Ok(Dense {
+                weight: Layout::Rows(weight.contiguous()?),
+                bias,
+                blocks: Vec::new(),
+            });
+        }
         let (out, inp) = weight.dims2()?;
         let wt = transposed(weight)?;
         let blocks = split(out, inp)
@@ -110,6 +121,13 @@ impl Dense {
 
     /// `weight` (out, in) kept as it is: for a matrix only ever multiplied by one row.
     pub(crate) fn rows(weight: Tensor) -> Result<Dense> {
+        if blas_takes(&weight) {
+            return Ok(Dense {
+                weight: Layout::Rows(weight.contiguous()?),
+                bias: None,
+                blocks: Vec::new(),
+            });
+        }
         let (out, inp) = weight.dims2()?;
         let blocks = split(out, inp)
             .into_iter()
@@ -123,11 +141,50 @@ impl Dense {
     }
 }
 
+/// Whether the products with `weight` run through OpenBLAS: f32 on the CPU, when the
+/// `openblas` feature is on.
+fn blas_takes(weight: &Tensor) -> bool {
+    cfg!(feature = "openblas") && weight.dtype() == DType::F32 && weight.device().is_cpu()
+}
+
+/// `x2` (rows, in) times `w` (out, in) through OpenBLAS, or `None` where it does not apply.
+#[cfg(feature = "openblas")]
+fn blas_product(x2: &Tensor, w: &Tensor) -> Option<candle_core::Result<Tensor>> {
+    use candle_core::{CpuStorage, Storage};
+    if !blas_takes(w) || x2.dtype() != DType::F32 || !x2.device().is_cpu() {
+        return None;
+    }
+    let (rows, inp) = x2.dims2().ok()?;
+    let (out, _) = w.dims2().ok()?;
+    let (xs, xl) = x2.storage_and_layout();
+    let (ws, wl) = w.storage_and_layout();
+    let (Storage::Cpu(CpuStorage::F32(xd)), Storage::Cpu(CpuStorage::F32(wd))) = (&*xs, &*ws)
+    else {
+        return None;
+    };
+    let (Some((x0, x1)), Some((w0, w1))) = (
+        xl.contiguous_offsets(),
+        wl.contiguous_offsets(),
+    ) else {
+        return None;
+    };
+    let y = crate::blas::x_wt(&xd[x0..x1], rows, &wd[w0..w1], out, inp);
+    Some(y.and_then(|y| Tensor::from_vec(y, (rows, out), &Device::Cpu)))
+}
+
+#[cfg(not(feature = "openblas"))]
+fn blas_product(_: &Tensor, _: &Tensor) -> Option<candle_core::Result<Tensor>> {
+    None
+}
+
 /// `x2` (rows, in) times the layer's weight, plus its bias.
 fn product(x2: &Tensor, w: &Layout, bias: Option<&Tensor>) -> candle_core::Result<Tensor> {
     let y = match w {
         Layout::Transposed(wt) => x2.matmul(wt)?,
-        Layout::Rows(w) => x2.matmul(&w.t()?)?,
+        Layout::Rows(w) => match blas_product(x2, w) {
+            Some(y) => y?,
+            None => x2.matmul(&w.t()?)?,
+        },
     };
     match bias {
         Some(b) => crate::kernels::add_bias(&y, b),
@@ -183,7 +240,9 @@ mod tests {
             .unwrap();
         let dense = pool.install(|| Dense::new(&w, Some(b.clone()))).unwrap();
         let rows = pool.install(|| Dense::rows(w.clone())).unwrap();
-        assert_eq!(dense.blocks.len(), 3, "split over the pool's threads");
+        if !cfg!(feature = "openblas") {
+            assert_eq!(dense.blocks.len(), 3, "split over the pool's threads");
+        }
         let reference = candle_nn::Linear::new(w.clone(), Some(b));
         let no_bias = candle_nn::Linear::new(w, None);
         for shape in [(1, 1, 600), (1, 5, 600), (2, 3, 600)] {
