@@ -9,8 +9,13 @@ right keys and types, finite velocities, a finite SetVelocity duration) and
 written as one JSON line to --log. A bad request is answered with 3204 (bad
 parameter).
 
+It also publishes the body state on rt/lowstate (LowState_, the types of
+g1_lowlevel_standin.py) at --lowstate-rate, its IMU quaternion leaning
+--tilt-deg from upright (pitch), and --tip-over-after S seconds later 40°.
+
 Failure modes for the tests: --silent-after N answers the first N requests and
-then nothing; --fail-after N answers later requests with --fail-code.
+then nothing; --fail-after N answers later requests with --fail-code;
+--tip-over-after S tips the IMU over.
 
 Run by the ego-g1 tests (crates/ego-g1/tests/g1_dds_loopback.rs), e.g.
     CYCLONEDDS_URI=... python3 scripts/g1_standin.py --domain 17 --log /tmp/log.jsonl
@@ -33,6 +38,8 @@ from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
+
+from g1_lowlevel_standin import LowState_, MODE_MACHINE, IMUState_, motor_state
 
 
 @dataclass
@@ -160,6 +167,11 @@ def main():
     ap.add_argument("--fail-code", type=int, default=7302)
     ap.add_argument("--fsm", type=int, default=500, help="FSM id reported before any SetFsmId")
     ap.add_argument("--lifetime", type=float, default=60.0, help="exit after this many seconds")
+    ap.add_argument("--lowstate-rate", type=float, default=100.0,
+                    help="rt/lowstate messages per second (0: none)")
+    ap.add_argument("--tilt-deg", type=float, default=2.0, help="the IMU's lean from upright")
+    ap.add_argument("--tip-over-after", type=float, default=-1.0,
+                    help="seconds after start at which the IMU leans 40 degrees")
     args = ap.parse_args()
 
     dp = DomainParticipant(args.domain)
@@ -170,8 +182,12 @@ def main():
         rt = Topic(dp, f"rt/api/{s}/request", Request_)
         wt = Topic(dp, f"rt/api/{s}/response", Response_)
         ends.append((s, DataReader(dp, rt, qos=rqos), DataWriter(dp, wt, qos=wqos)))
+    low_w = DataWriter(dp, Topic(dp, "rt/lowstate", LowState_),
+                       qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
     log = open(args.log, "a", buffering=1)
     print("ready", flush=True)
+    start = time.monotonic()
+    next_low, tick = start, 0
 
     fsm = args.fsm
     n = 0
@@ -213,6 +229,16 @@ def main():
                         identity=RequestIdentity_(id=h.identity.id, api_id=h.identity.api_id),
                         status=ResponseStatus_(code=code)),
                     data=data, binary=[]))
+        now = time.monotonic()
+        if args.lowstate_rate > 0 and now >= next_low:
+            tipped = 0 <= args.tip_over_after < now - start
+            half = math.radians(40.0 if tipped else args.tilt_deg) / 2
+            tick += 1
+            low_w.write(LowState_([1, 0], 0, MODE_MACHINE, tick,
+                                  IMUState_([math.cos(half), 0.0, math.sin(half), 0.0], [0.0] * 3,
+                                            [0.0, 0.0, 9.81], [0.0] * 3, 30),
+                                  [motor_state(0.0)] * 35, [0] * 40, [0] * 4, 0))
+            next_low = max(next_low + 1.0 / args.lowstate_rate, now - 0.1)
         if not got:
             time.sleep(0.002)
     return 0

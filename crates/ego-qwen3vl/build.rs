@@ -1,4 +1,4 @@
-//! Links the system OpenBLAS when the `openblas` feature is on (nothing otherwise).
+//! Links the system `OpenBLAS` when the `openblas` feature is on (nothing otherwise).
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");

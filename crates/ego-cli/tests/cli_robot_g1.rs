@@ -178,12 +178,14 @@ fn peers_ready(test: &str) -> bool {
 
 /// `egoactor run --robot g1 [--enable]` on `domain` against the sport/arm/voice
 /// stand-in (log in `dir/dds.jsonl`) and an image-server stand-in, deciding by
-/// replaying `replay` (unless `extra` has a `--policy`); `extra` flags are appended.
+/// replaying `replay` (unless `extra` has a `--policy`); `extra` flags are appended,
+/// `standin` flags go to the stand-in.
 fn robot_episode(
     dir: &std::path::Path,
     domain: &str,
     replay: &str,
     extra: &[&str],
+    standin: &[&str],
     enable: bool,
 ) -> Output {
     std::fs::create_dir_all(dir).unwrap();
@@ -194,10 +196,9 @@ fn robot_episode(
     );
     image::RgbImage::new(64, 48).save(&jpeg).unwrap();
     std::fs::write(&replay_file, replay).unwrap();
-    let (_dds, _) = start(
-        "g1_standin.py",
-        &["--domain", domain, "--log", log.to_str().unwrap()],
-    );
+    let mut standin_args = vec!["--domain", domain, "--log", log.to_str().unwrap()];
+    standin_args.extend_from_slice(standin);
+    let (_dds, _) = start("g1_standin.py", &standin_args);
     let (_cam, ready) = start(
         "g1_image_standin.py",
         &[
@@ -268,6 +269,7 @@ fn a_robot_episode_on_loopback() {
         &dir,
         "31",
         "Move forward 0.10 meters; Say hi to the boy\n",
+        &[],
         &[],
         true,
     );
@@ -373,6 +375,8 @@ fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
             "--max-steps",
             "1",
         ],
+        // The arm stand-in publishes rt/lowstate, as the robot does: one publisher.
+        &["--lowstate-rate", "0"],
         true,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -436,6 +440,7 @@ fn a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing() 
             "--max-steps",
             "2",
         ],
+        &[],
         true,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -470,6 +475,7 @@ fn without_enable_gr00t_never_gets_the_arms() {
         "35",
         "Pick up the cup\n",
         &["--gr00t", &url, "--max-steps", "1"],
+        &["--lowstate-rate", "0"],
         false,
     );
     let (stdout, stderr) = (
@@ -489,6 +495,56 @@ fn without_enable_gr00t_never_gets_the_arms() {
             .iter()
             .all(|e| e["endpoint"] != "get_action"),
         "GR00T was not asked"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_robot_that_tips_over_mid_walk_is_stopped_and_disarmed() {
+    if !peers_ready("a_robot_that_tips_over_mid_walk_is_stopped_and_disarmed") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-tilt-{}", std::process::id()));
+    // Its IMU leans 2° for the first 4 s of the stand-in, then 40°; the walk takes longer.
+    let out = robot_episode(
+        &dir,
+        "37",
+        "Move forward 2.00 meters\nMove forward 2.00 meters\n",
+        &["--max-steps", "2"],
+        &["--tip-over-after", "4"],
+        true,
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(
+        stderr.contains("the G1 leans 2.0° from upright (limit 25.0°)"),
+        "{stderr}"
+    );
+    assert!(
+        stdout.contains("  tilt 40.0°"),
+        "the step line shows the tilt: {stdout}"
+    );
+    assert!(
+        format!("{stdout}{stderr}").contains("leans 40.0° from upright (limit 25.0°, rt/lowstate)"),
+        "stdout: {stdout}\nstderr: {stderr}"
+    );
+    let requests = log_lines(&dir.join("dds.jsonl"));
+    let walking = |r: &serde_json::Value| {
+        r["api_id"] == 7105
+            && r["parameter"]["velocity"]
+                .as_array()
+                .is_some_and(|v| v.iter().any(|x| x.as_f64() != Some(0.0)))
+    };
+    assert!(requests.iter().any(walking), "it walked before it tipped");
+    let last_walk = requests.iter().rposition(walking).unwrap();
+    assert!(
+        requests[last_walk + 1..]
+            .iter()
+            .any(|r| r["api_id"] == 7105 && !walking(r)),
+        "StopMove after the last walking slice: {:?}",
+        &requests[last_walk..]
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,7 +1,9 @@
 //! The G1 body: velocity segments as finite-duration SetVelocity requests,
 //! re-sent in short slices; StopMove at the end of a plan; Damp as the
 //! emergency stop; disarmed until enabled; a stale state or failed RPC stops
-//! motion and is returned.
+//! motion and is returned. With a [`Posture`] (the robot's `rt/lowstate`), a body
+//! that leans past `max_tilt_deg` stops and disarms, and one whose posture is stale
+//! stops.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -12,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::api::{FSM_DAMP, FSM_NOT_WALKING, FSM_STAND_UP, FSM_START, Loco, RpcRequest};
 use crate::error::{Error, Result};
 use crate::head::Head;
+use crate::posture::{Posture, Tilt};
 use crate::rpc::{Rpc, call_ok};
 
 /// Body settings.
@@ -37,6 +40,9 @@ pub struct BodyConfig {
     pub walking_fsm: Vec<i64>,
     /// How often the stop flag is checked while a slice runs, seconds (default 0.01).
     pub poll_s: f64,
+    /// The most the body may lean from upright while walking, degrees (default 25;
+    /// the G1 stands within a few degrees, and falls well before 45).
+    pub max_tilt_deg: f64,
 }
 
 /// The walking modes accepted by default: 500, the mode unitree_sdk2's
@@ -56,6 +62,7 @@ impl Default for BodyConfig {
             fsm_check_s: 1.0,
             walking_fsm: DEFAULT_WALKING_FSM.to_vec(),
             poll_s: 0.01,
+            max_tilt_deg: 25.0,
         }
     }
 }
@@ -76,6 +83,12 @@ impl BodyConfig {
                     message: format!("must be finite and > 0, got {v}"),
                 });
             }
+        }
+        if !(self.max_tilt_deg.is_finite() && self.max_tilt_deg > 0.0 && self.max_tilt_deg < 90.0) {
+            return Err(Error::Config {
+                field: "max_tilt_deg",
+                message: format!("must be within (0, 90) degrees, got {}", self.max_tilt_deg),
+            });
         }
         if self.walking_fsm.is_empty() {
             return Err(Error::Config {
@@ -117,6 +130,9 @@ pub struct G1Body {
     last_fsm_check: Option<f64>,
     warned_height: bool,
     moving: bool,
+    posture: Option<Box<dyn Posture>>,
+    /// The newest posture reading, for odometry (the step log).
+    tilt: Option<Tilt>,
 }
 
 impl G1Body {
@@ -158,7 +174,52 @@ impl G1Body {
             last_fsm_check: None,
             warned_height: false,
             moving: false,
+            posture: None,
+            tilt: None,
         })
+    }
+
+    /// Watches `posture` while walking: before every slice and at every poll, a body
+    /// leaning past `max_tilt_deg` gets StopMove and is disarmed ([`Error::Tilted`]),
+    /// and one with no reading younger than `state_max_age_s` gets StopMove
+    /// ([`Error::StalePosture`]). A robot's body always has one (`rt/lowstate`).
+    #[must_use]
+    pub fn with_posture(mut self, posture: Box<dyn Posture>) -> G1Body {
+        self.posture = Some(posture);
+        self
+    }
+
+    /// The posture check; `Ok` without a posture source.
+    fn check_posture(&mut self) -> Result<()> {
+        let Some(posture) = self.posture.as_mut() else {
+            return Ok(());
+        };
+        let now = self.clock.now();
+        self.tilt = posture.latest(now);
+        let limit_s = self.config.state_max_age_s;
+        match self.tilt {
+            None => Err(Error::StalePosture {
+                from: posture.source().to_string(),
+                message: "no IMU reading yet".into(),
+            }),
+            Some(t) if now - t.at > limit_s => Err(Error::StalePosture {
+                from: posture.source().to_string(),
+                message: format!(
+                    "newest IMU reading {:.3} s old (limit {limit_s:.3} s)",
+                    now - t.at
+                ),
+            }),
+            Some(t) if t.deg > self.config.max_tilt_deg => {
+                // Disarmed first: nothing moves it again until someone enables it.
+                self.armed.store(false, Ordering::SeqCst);
+                Err(Error::Tilted {
+                    tilt_deg: t.deg,
+                    limit_deg: self.config.max_tilt_deg,
+                    from: posture.source().to_string(),
+                })
+            }
+            Some(_) => Ok(()),
+        }
     }
 
     /// Whether motion commands are accepted.
@@ -167,12 +228,37 @@ impl G1Body {
     }
 
     /// Arms the body after checking that the robot answers and is in a
-    /// walking FSM mode (start it with the remote, or [`G1Body::start_walking`]).
+    /// walking FSM mode (start it with the remote, or [`G1Body::start_walking`]),
+    /// and, with a posture source, that it stands within `max_tilt_deg` now.
     pub fn enable(&mut self) -> Result<()> {
         let fsm = self.read_fsm()?;
+        self.check_posture()?;
         self.armed.store(true, Ordering::SeqCst);
-        tracing::info!(fsm, "G1 body enabled");
+        tracing::info!(fsm, tilt_deg = ?self.tilt.map(|t| t.deg), "G1 body enabled");
         Ok(())
+    }
+
+    /// Waits up to `timeout_s` (on the body's clock) for the first posture reading;
+    /// at once without a posture source.
+    pub fn wait_for_posture(&mut self, timeout_s: f64) -> Result<Option<Tilt>> {
+        let Some(posture) = self.posture.as_mut() else {
+            return Ok(None);
+        };
+        let until = self.clock.now() + timeout_s;
+        loop {
+            let now = self.clock.now();
+            if let Some(t) = posture.latest(now) {
+                self.tilt = Some(t);
+                return Ok(Some(t));
+            }
+            if now >= until {
+                return Err(Error::StalePosture {
+                    from: posture.source().to_string(),
+                    message: format!("no IMU reading within {timeout_s:.1} s"),
+                });
+            }
+            self.clock.sleep(0.02);
+        }
     }
 
     /// Disarms: StopMove, then no motion until [`G1Body::enable`].
@@ -299,7 +385,7 @@ impl G1Body {
             let dt = remaining.min(self.config.slice_s);
             let t0 = self.clock.now();
             if walking {
-                if let Err(e) = self.check_state() {
+                if let Err(e) = self.check_posture().and_then(|()| self.check_state()) {
                     return Err(self.halt_after(e));
                 }
                 let req =
@@ -314,6 +400,11 @@ impl G1Body {
                 let left = t0 + dt - self.clock.now();
                 if left <= 1e-9 {
                     break;
+                }
+                if walking && let Err(e) = self.check_posture() {
+                    let done = (self.clock.now() - t0).clamp(0.0, dt);
+                    self.integrate(s, done);
+                    return Err(self.halt_after(e));
                 }
                 if self.handle.is_raised() {
                     let done = (self.clock.now() - t0).clamp(0.0, dt);
@@ -365,14 +456,19 @@ impl Body for G1Body {
     }
 
     /// Dead reckoning of the commanded velocities (the G1's RPC gives no
-    /// pose); head pitch from the head.
+    /// pose); head pitch from the head; the body's tilt from its posture source.
     fn odometry(&mut self) -> ego_runtime::Result<Odometry> {
+        let now = self.clock.now();
+        if let Some(p) = self.posture.as_mut() {
+            self.tilt = p.latest(now);
+        }
         Ok(Odometry {
             pose_in_odom: Pose {
                 pitch: self.head.pitch(),
                 ..self.odo.pose_in_odom
             },
-            t: self.clock.now(),
+            t: now,
+            tilt_deg: self.tilt.map(|t| t.deg),
         })
     }
 

@@ -217,3 +217,131 @@ fn walking_modes_are_configurable_and_never_a_resting_one() {
         assert!(e.to_string().contains("walking"), "{bad:?}: {e}");
     }
 }
+
+/// A posture that reports what `f(now)` says, fresh at every call.
+struct FnPosture<F>(F);
+
+impl<F: FnMut(f64) -> Option<f64> + Send> Posture for FnPosture<F> {
+    fn latest(&mut self, now: f64) -> Option<Tilt> {
+        (self.0)(now).map(|deg| Tilt { deg, at: now })
+    }
+    fn source(&self) -> &'static str {
+        "test IMU"
+    }
+}
+
+/// A posture whose readings stop coming at t = 0.2 s.
+struct Frozen(Option<Tilt>);
+
+impl Posture for Frozen {
+    fn latest(&mut self, now: f64) -> Option<Tilt> {
+        if now <= 0.2 {
+            self.0 = Some(Tilt { deg: 2.0, at: now });
+        }
+        self.0
+    }
+    fn source(&self) -> &'static str {
+        "rt/lowstate"
+    }
+}
+
+fn with_posture(
+    rec: &Recorder,
+    clock: &ManualClock,
+    f: impl FnMut(f64) -> Option<f64> + Send + 'static,
+) -> G1Body {
+    body(rec, clock).with_posture(Box::new(FnPosture(f)))
+}
+
+fn last_velocity(rec: &Recorder) -> serde_json::Value {
+    rec.sent().last().unwrap().parameter["velocity"].clone()
+}
+
+#[test]
+fn a_body_that_tips_over_mid_slice_stops_and_disarms() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    // Upright (3°) for the first quarter second, then 31° from upright.
+    let mut b = with_posture(&rec, &clock, |now| {
+        Some(if now < 0.25 { 3.0 } else { 31.0 })
+    });
+    b.enable().unwrap();
+    let e = b.command(&seg(0.4, 0.0, 1.0)).unwrap_err();
+    let e = ego_runtime::error_chain(&e);
+    assert!(
+        e.contains("leans 31.0° from upright (limit 25.0°, test IMU)"),
+        "{e}"
+    );
+    assert_eq!(
+        last_velocity(&rec),
+        serde_json::json!([0.0, 0.0, 0.0]),
+        "StopMove"
+    );
+    assert!(
+        (0.25..0.27).contains(&clock.now()),
+        "stopped at the next poll, not at the slice's end: {}",
+        clock.now()
+    );
+    assert!(!b.is_armed());
+    let again = b.command(&seg(0.4, 0.0, 1.0)).unwrap_err();
+    assert!(ego_runtime::error_chain(&again).contains("disarmed"));
+    assert!((b.odometry().unwrap().tilt_deg.unwrap() - 31.0).abs() < 1e-9);
+}
+
+#[test]
+fn a_tilted_body_is_not_enabled_and_sends_nothing() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = with_posture(&rec, &clock, |_| Some(26.0));
+    let e = b.enable().unwrap_err().to_string();
+    assert!(e.contains("leans 26.0° from upright (limit 25.0°"), "{e}");
+    assert!(!b.is_armed());
+    assert!(durations(&rec).is_empty(), "nothing walked");
+    let e = b.command(&seg(0.0, 0.3, 0.5)).unwrap_err();
+    assert!(ego_runtime::error_chain(&e).contains("disarmed"));
+    assert_eq!(b.odometry().unwrap().tilt_deg, Some(26.0));
+}
+
+#[test]
+fn a_missing_or_old_posture_stops_motion() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = with_posture(&rec, &clock, |_| None);
+    let e = b.enable().unwrap_err().to_string();
+    assert!(
+        e.contains("stale body posture on test IMU: no IMU reading yet"),
+        "{e}"
+    );
+    let e = b.wait_for_posture(0.5).unwrap_err().to_string();
+    assert!(e.contains("no IMU reading within 0.5 s"), "{e}");
+    assert!(!b.is_armed() && durations(&rec).is_empty());
+
+    // A reading that stops coming at t = 0.2 s: the slice after it is refused.
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut b = body(&rec, &clock).with_posture(Box::new(Frozen(None)));
+    b.enable().unwrap();
+    let e = b.command(&seg(0.3, 0.0, 2.0)).unwrap_err();
+    let e = ego_runtime::error_chain(&e);
+    assert!(
+        e.contains("stale body posture on rt/lowstate: newest IMU reading 0.5"),
+        "{e}"
+    );
+    assert_eq!(last_velocity(&rec), serde_json::json!([0.0, 0.0, 0.0]));
+    assert!(b.is_armed(), "stale is not a fall: the body stays armed");
+}
+
+#[test]
+fn tilt_limits_outside_0_to_90_degrees_are_refused() {
+    for bad in [0.0, -5.0, 90.0, f64::NAN] {
+        let config = BodyConfig {
+            max_tilt_deg: bad,
+            ..BodyConfig::default()
+        };
+        let e = G1Body::new(
+            Arc::new(Recorder::new()),
+            Arc::new(ManualClock::new()),
+            Box::new(NoHead),
+            config,
+        )
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("max_tilt_deg"), "{bad}: {e}");
+    }
+}

@@ -60,6 +60,27 @@ pub enum Error {
         /// The limit, seconds.
         limit_s: f64,
     },
+    /// The body leans further than allowed (IMU on `rt/lowstate`): motion stopped and the
+    /// body disarmed.
+    #[error(
+        "the G1 leans {tilt_deg:.1}° from upright (limit {limit_deg:.1}°, {from}): stopped and disarmed"
+    )]
+    Tilted {
+        /// The measured tilt, degrees.
+        tilt_deg: f64,
+        /// The limit, degrees.
+        limit_deg: f64,
+        /// Where the reading came from.
+        from: String,
+    },
+    /// The body's posture (IMU) is missing or older than allowed.
+    #[error("stale body posture on {from}: {message}")]
+    StalePosture {
+        /// Where readings should come from.
+        from: String,
+        /// How old, or that none came.
+        message: String,
+    },
     /// The robot is in an FSM mode that does not walk.
     #[error("the robot is in FSM mode {fsm_id}, not a walking mode (expected one of {expected:?})")]
     NotWalking {

@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use common::{Peer, dds_isolated, have_python};
 use ego_g1::{
-    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, NoHead, Rpc, Speaker, VoiceService, arm_action,
-    call_ok, g1_executor_config,
+    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, LowStatePosture, NoHead, Rpc, Speaker,
+    VoiceService, arm_action, call_ok, g1_executor_config,
 };
 use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause, SystemClock};
 use serde_json::json;
@@ -275,4 +275,60 @@ fn the_loco_service_name_is_found_by_probing() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("nobody") && e.contains("GetFsmId"), "{e}");
+}
+
+#[test]
+fn a_body_that_tips_over_stops_and_disarms_from_its_lowstate_imu() {
+    // The stand-in's IMU leans 2° for its first 4 s, then 40°.
+    let Some(peer) = standin(36, &["--services", "sport", "--tip-over-after", "4"]) else {
+        return;
+    };
+    let mut network = DdsNetwork::domain(36);
+    if let Ok(name) = std::env::var("EGO_G1_DDS_INTERFACE") {
+        network = network.on_interface(name);
+    }
+    let participant = network.participant().unwrap();
+    let rpc = Arc::new(DdsRpc::new(&participant, &["sport"]).unwrap());
+    let t = Instant::now();
+    while rpc.call(&Loco::default().get_fsm(), 0.3).is_err() {
+        assert!(
+            t.elapsed() < Duration::from_secs(15),
+            "stand-in not discovered"
+        );
+    }
+    let mut b = body(rpc).with_posture(Box::new(LowStatePosture::new(&participant).unwrap()));
+    let first = b.wait_for_posture(5.0).unwrap().unwrap();
+    assert!((first.deg - 2.0).abs() < 0.01, "{first:?}");
+    b.enable().unwrap();
+    let long_walk = Segment {
+        vx: 0.2,
+        duration: 20.0,
+        ..Segment::default()
+    };
+    let e = ego_runtime::error_chain(&b.command(&long_walk).unwrap_err());
+    assert!(
+        e.contains("leans 40.0° from upright (limit 25.0°, rt/lowstate)"),
+        "{e}"
+    );
+    assert!(!b.is_armed(), "a fall disarms");
+    let odo = b.odometry().unwrap();
+    assert!((odo.tilt_deg.unwrap() - 40.0).abs() < 0.01, "{odo:?}");
+    // StopMove is sent without waiting for its reply: give it time to arrive.
+    let stop_move = |e: &serde_json::Value| e["parameter"]["velocity"] == json!([0.0, 0.0, 0.0]);
+    let t = Instant::now();
+    let mut log = peer.entries();
+    while !log.last().is_some_and(stop_move) && t.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+        log = peer.entries();
+    }
+    assert!(
+        log.last().is_some_and(stop_move),
+        "StopMove after the tilt: {:?}",
+        log.last()
+    );
+    let walked = log.iter().filter(|r| r["api_id"] == 7105).count();
+    assert!(
+        walked >= 2,
+        "it walked before it tipped: {walked} SetVelocity"
+    );
 }

@@ -18,8 +18,8 @@
 use std::mem::MaybeUninit;
 use std::sync::Once;
 
-use cblas_sys::{CBLAS_LAYOUT, CBLAS_TRANSPOSE, cblas_sgemm, cblas_sgemv};
 use candle_core::{Error, Result};
+use cblas_sys::{CBLAS_LAYOUT, CBLAS_TRANSPOSE, cblas_sgemm, cblas_sgemv};
 use rayon::prelude::*;
 
 #[allow(unsafe_code)]
@@ -45,13 +45,17 @@ pub(crate) fn x_wt(x: &[f32], rows: usize, w: &[f32], out: usize, inp: usize) ->
             w.len()
         )));
     }
-    let (_, _, _) = (dim(rows, "rows")?, dim(out, "outputs")?, dim(inp, "inputs")?);
+    let (_, _, _) = (
+        dim(rows, "rows")?,
+        dim(out, "outputs")?,
+        dim(inp, "inputs")?,
+    );
     SINGLE_THREADED.call_once(|| {
         // SAFETY: a plain setter of OpenBLAS's global thread count, called once before
         // any product runs.
         #[allow(unsafe_code)]
         unsafe {
-            openblas_set_num_threads(1)
+            openblas_set_num_threads(1);
         }
     });
     let mut y: Vec<f32> = Vec::with_capacity(rows * out);
@@ -82,8 +86,8 @@ pub(crate) fn x_wt(x: &[f32], rows: usize, w: &[f32], out: usize, inp: usize) ->
     // not be set on input").
     #[allow(unsafe_code)]
     unsafe {
-        y.set_len(rows * out)
-    };
+        y.set_len(rows * out);
+    }
     Ok(y)
 }
 
@@ -109,7 +113,7 @@ fn gemv(y: &mut [MaybeUninit<f32>], w: &[f32], x: &[f32], inp: usize) {
             0.0,
             y.as_mut_ptr().cast::<f32>(),
             1,
-        )
+        );
     }
 }
 
@@ -138,7 +142,7 @@ fn gemm(y: &mut [MaybeUninit<f32>], x: &[f32], w: &[f32], out: usize, inp: usize
             0.0,
             y.as_mut_ptr().cast::<f32>(),
             out as i32,
-        )
+        );
     }
 }
 
@@ -165,7 +169,11 @@ mod tests {
             let x: Vec<f32> = (0..rows * inp).map(|i| (i % 13) as f32 - 6.0).collect();
             let w: Vec<f32> = (0..out * inp).map(|i| (i % 7) as f32 * 0.5 - 1.0).collect();
             let got = pool.install(|| x_wt(&x, rows, &w, out, inp)).unwrap();
-            assert_eq!(got, naive(&x, rows, &w, out, inp), "{rows}x{inp} · ({out}x{inp})ᵀ");
+            assert_eq!(
+                got,
+                naive(&x, rows, &w, out, inp),
+                "{rows}x{inp} · ({out}x{inp})ᵀ"
+            );
         }
     }
 

@@ -162,10 +162,8 @@ fn blas_product(x2: &Tensor, w: &Tensor) -> Option<candle_core::Result<Tensor>> 
     else {
         return None;
     };
-    let (Some((x0, x1)), Some((w0, w1))) = (
-        xl.contiguous_offsets(),
-        wl.contiguous_offsets(),
-    ) else {
+    let (Some((x0, x1)), Some((w0, w1))) = (xl.contiguous_offsets(), wl.contiguous_offsets())
+    else {
         return None;
     };
     let y = crate::blas::x_wt(&xd[x0..x1], rows, &wd[w0..w1], out, inp);

@@ -476,10 +476,16 @@ impl Agent {
             skills: &mut *io.skills,
             watchdog,
         };
-        let report: ExecutionReport = self
-            .executor
-            .execute(&actions, &mut drive)
-            .map_err(|e| fault(&rec, &e))?;
+        let report: ExecutionReport = match self.executor.execute(&actions, &mut drive) {
+            Ok(report) => report,
+            Err(e) => {
+                // Where the body was when it failed (and how it leaned) is part of the record.
+                if let Ok(after) = io.body.odometry() {
+                    rec.pose_after = after;
+                }
+                return Err(fault(&rec, &e));
+            }
+        };
         rec.actions = report.executed.iter().map(ToString::to_string).collect();
         rec.truncated = report.truncation;
         self.remember(episode, &report.executed)

@@ -14,7 +14,7 @@ use crate::stop::{StopCause, StopHandle};
 
 /// Where the body believes it is, in its odometry frame (see [`crate::pose`]
 /// for the frames), with the time of the reading. Its JSON form is flat:
-/// `{"x","y","yaw","height","pitch","t"}`.
+/// `{"x","y","yaw","height","pitch","t"}`, plus `"tilt_deg"` where the body measures it.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(from = "OdometryJson", into = "OdometryJson")]
 pub struct Odometry {
@@ -22,6 +22,9 @@ pub struct Odometry {
     pub pose_in_odom: Pose,
     /// Time of the reading, seconds on the body's clock.
     pub t: f64,
+    /// How far the body leans from upright, degrees, where it measures that (a robot's
+    /// IMU); `None` for bodies that do not (the simulator's stays upright).
+    pub tilt_deg: Option<f64>,
 }
 
 #[derive(Clone, Copy, serde::Serialize, serde::Deserialize)]
@@ -32,6 +35,8 @@ struct OdometryJson {
     height: f64,
     pitch: f64,
     t: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tilt_deg: Option<f64>,
 }
 
 impl From<OdometryJson> for Odometry {
@@ -45,6 +50,7 @@ impl From<OdometryJson> for Odometry {
                 height: j.height,
             },
             t: j.t,
+            tilt_deg: j.tilt_deg,
         }
     }
 }
@@ -59,6 +65,7 @@ impl From<Odometry> for OdometryJson {
             height: p.height,
             pitch: p.pitch,
             t: o.t,
+            tilt_deg: o.tilt_deg,
         }
     }
 }
@@ -152,4 +159,34 @@ pub trait Skills: Send {
     /// Runs a manipulation command (`Pick up the cup`; [`Manipulation::verb`]
     /// is the keyword-table verb it starts with).
     fn manipulate(&mut self, manipulation: &Manipulation) -> Result<SkillOutcome>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn odometry_json_is_flat_and_carries_a_tilt_only_where_measured() {
+        let mut o = Odometry {
+            pose_in_odom: Pose {
+                x: 1.0,
+                y: -2.0,
+                yaw: 0.5,
+                pitch: -0.1,
+                height: 1.2,
+            },
+            t: 3.0,
+            tilt_deg: None,
+        };
+        let flat = serde_json::to_value(o).unwrap();
+        assert_eq!(
+            flat,
+            serde_json::json!({"x": 1.0, "y": -2.0, "yaw": 0.5, "height": 1.2, "pitch": -0.1, "t": 3.0})
+        );
+        assert_eq!(serde_json::from_value::<Odometry>(flat).unwrap(), o);
+        o.tilt_deg = Some(4.5);
+        let flat = serde_json::to_value(o).unwrap();
+        assert_eq!(flat["tilt_deg"], 4.5);
+        assert_eq!(serde_json::from_value::<Odometry>(flat).unwrap(), o);
+    }
 }

@@ -185,6 +185,8 @@ impl Body for SimBody {
         Ok(Odometry {
             pose_in_odom: w.pose_in_world(),
             t: w.time(),
+            // The simulated body does not lean.
+            tilt_deg: None,
         })
     }
 

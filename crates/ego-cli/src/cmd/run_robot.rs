@@ -8,8 +8,8 @@ use std::sync::Arc;
 use anyhow::{Context, bail};
 use ego_g1::{
     ArmConfig, BodyConfig, DdsNetwork, DdsRpc, Espeak, G1ArmHand, G1Body, G1DataConfig, G1Skills,
-    Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, Mute, NoHead, PresetTable,
-    Recorder, Rpc, Speaker, VoiceService, g1_executor_config,
+    Gr00tClient, Gr00tManipulator, Head, ImageServerCamera, LineHead, LowStatePosture, Mute,
+    NoHead, PresetTable, Recorder, Rpc, Speaker, VoiceService, g1_executor_config,
 };
 use ego_runtime::{
     Agent, AgentConfig, AgentIo, Body, Clock, Drive, Executor, ManualClock, SystemClock,
@@ -54,6 +54,11 @@ pub struct RobotArgs {
     #[arg(long, value_name = "IDS", value_delimiter = ',', default_values_t = ego_g1::DEFAULT_WALKING_FSM,
           value_parser = clap::value_parser!(i64).range(5..=100_000))]
     pub walking_fsm: Vec<i64>,
+    /// The most the body may lean from upright while walking, degrees (its IMU on
+    /// `rt/lowstate`): past it the body is stopped and disarmed; with no IMU reading
+    /// younger than 0.5 s it is stopped.
+    #[arg(long, default_value_t = 25.0, value_parser = in_range(1.0, 60.0))]
+    pub max_tilt_deg: f64,
     /// The G1 image server, e.g. <tcp://192.168.123.164:5555>, or a V4L2 device
     /// (/dev/video0; needs a build with `--features v4l2`).
     #[arg(long, value_name = "URL")]
@@ -171,6 +176,7 @@ impl RobotArgs {
             service: service.to_string(),
             rpc_timeout_s: self.rpc_timeout,
             walking_fsm: self.walking_fsm.clone(),
+            max_tilt_deg: self.max_tilt_deg,
             ..BodyConfig::default()
         }
     }
@@ -286,7 +292,17 @@ impl RobotArgs {
             Arc::clone(&clock),
             self.head()?,
             self.body_config(&service),
-        )?;
+        )?
+        .with_posture(Box::new(LowStatePosture::new(&participant)?));
+        if let Some(t) = body
+            .wait_for_posture(5.0)
+            .context("reading the body's IMU (rt/lowstate)")?
+        {
+            eprintln!(
+                "the G1 leans {:.1}° from upright (limit {:.1}°)",
+                t.deg, self.max_tilt_deg
+            );
+        }
         if self.enable {
             body.enable().context("enabling the G1 body")?;
         } else {
@@ -371,9 +387,14 @@ impl RobotArgs {
 /// operator's terminal.
 fn print_step(s: &ego_runtime::StepRecord) {
     println!(
-        "step {:>2}  {}{}{}",
+        "step {:>2}  {}{}{}{}",
         s.step,
         ego_action::escape_controls(&s.actions.join("; ")),
+        // The body's lean from upright (its IMU) after the step.
+        s.pose_after
+            .tilt_deg
+            .map(|t| format!("  tilt {t:.1}°"))
+            .unwrap_or_default(),
         s.truncated
             .as_ref()
             .map(|t| format!("  truncated: {t}"))
