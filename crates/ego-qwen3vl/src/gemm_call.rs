@@ -3,7 +3,8 @@
 //!
 //! `gemm` is what candle's own CPU matmul runs on; calling it directly lets a kernel read
 //! `Kᵀ` through its strides instead of copying it, multiply into a buffer it reuses,
-//! and run one single-threaded product per rayon task.
+//! and run one single-threaded product per rayon task. With the `openblas` feature the
+//! product runs through OpenBLAS's `sgemm` where it can read the views (`crate::blas`).
 
 use candle_core::{Error, Result};
 
@@ -70,6 +71,10 @@ pub(crate) fn multiply(
         if !accumulate {
             dst.fill(0.0);
         }
+        return Ok(());
+    }
+    #[cfg(feature = "openblas")]
+    if crate::blas::strided(dst, a, b, scale, accumulate).is_some() {
         return Ok(());
     }
     // SAFETY: every index gemm reads is within `a.data`/`b.data` (checked above: the last

@@ -147,13 +147,30 @@ fn blas_takes(weight: &Tensor) -> bool {
     cfg!(feature = "openblas") && weight.dtype() == DType::F32 && weight.device().is_cpu()
 }
 
-/// `x2` (rows, in) times `w` (out, in) through OpenBLAS, or `None` where it does not apply.
+/// `x2` (rows, in) times `w` (out, in), plus `bias`, through OpenBLAS, or `None` where it
+/// does not apply.
 #[cfg(feature = "openblas")]
-fn blas_product(x2: &Tensor, w: &Tensor) -> Option<candle_core::Result<Tensor>> {
+fn blas_product(
+    x2: &Tensor,
+    w: &Tensor,
+    bias: Option<&Tensor>,
+) -> Option<candle_core::Result<Tensor>> {
     use candle_core::{CpuStorage, Storage};
     if !blas_takes(w) || x2.dtype() != DType::F32 || !x2.device().is_cpu() {
         return None;
     }
+    let bias = match bias {
+        Some(b) if b.dtype() != DType::F32 || !b.is_contiguous() => return None,
+        Some(b) => Some(b.storage_and_layout()),
+        None => None,
+    };
+    let bias_values = match &bias {
+        Some((s, l)) => match (&**s, l.contiguous_offsets()) {
+            (Storage::Cpu(CpuStorage::F32(d)), Some((b0, b1))) => Some(&d[b0..b1]),
+            _ => return None,
+        },
+        None => None,
+    };
     let (rows, inp) = x2.dims2().ok()?;
     let (out, _) = w.dims2().ok()?;
     let (xs, xl) = x2.storage_and_layout();
@@ -166,12 +183,12 @@ fn blas_product(x2: &Tensor, w: &Tensor) -> Option<candle_core::Result<Tensor>> 
     else {
         return None;
     };
-    let y = crate::blas::x_wt(&xd[x0..x1], rows, &wd[w0..w1], out, inp);
+    let y = crate::blas::x_wt(&xd[x0..x1], rows, &wd[w0..w1], out, inp, bias_values);
     Some(y.and_then(|y| Tensor::from_vec(y, (rows, out), &Device::Cpu)))
 }
 
 #[cfg(not(feature = "openblas"))]
-fn blas_product(_: &Tensor, _: &Tensor) -> Option<candle_core::Result<Tensor>> {
+fn blas_product(_: &Tensor, _: &Tensor, _: Option<&Tensor>) -> Option<candle_core::Result<Tensor>> {
     None
 }
 
@@ -179,8 +196,9 @@ fn blas_product(_: &Tensor, _: &Tensor) -> Option<candle_core::Result<Tensor>> {
 fn product(x2: &Tensor, w: &Layout, bias: Option<&Tensor>) -> candle_core::Result<Tensor> {
     let y = match w {
         Layout::Transposed(wt) => x2.matmul(wt)?,
-        Layout::Rows(w) => match blas_product(x2, w) {
-            Some(y) => y?,
+        Layout::Rows(w) => match blas_product(x2, w, bias) {
+            // The bias is in already.
+            Some(y) => return y,
             None => x2.matmul(&w.t()?)?,
         },
     };

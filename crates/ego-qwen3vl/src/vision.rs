@@ -296,7 +296,9 @@ impl VisionModel {
         let mut row = 0;
         for &(_, [t, h, w]) in images {
             let rows = t * h * w / unit;
-            let part = |f: &Tensor| f.narrow(0, row, rows)?.copy();
+            // Its own compact storage (what the vision cache keeps): `Tensor::copy` would
+            // clone the whole batch's storage for every image.
+            let part = |f: &Tensor| f.narrow(0, row, rows)?.force_contiguous();
             out.push(VisionFeatures {
                 embeds: part(&embeds)?,
                 deepstack: deepstack
