@@ -16,6 +16,10 @@
 //! transformers' Qwen2-VL processor with PIL's bicubic filter. [`NativePolicy`] answers
 //! EgoActing samples with it.
 //!
+//! On the CPU the matrix products run on candle's `gemm` crate, or, with the `openblas`
+//! feature (the system's `libopenblas`), on OpenBLAS: about 15 % faster per step on the
+//! AVX-512 machines measured (README, Performance). `cuda` runs everything on a GPU.
+//!
 //! ```no_run
 //! use ego_qwen3vl::{Content, Engine, GenerateOptions, LoadOptions, Message};
 //! let mut engine = Engine::load("models/egoactor-4b".as_ref(), &LoadOptions::default())?;
