@@ -46,6 +46,9 @@ type LowReader = DataReader<LowState, CDRDeserializerAdapter<LowState>>;
 /// [`Posture`] from the robot's `rt/lowstate` (best effort, as the robot publishes it).
 pub struct LowStatePosture {
     reader: LowReader,
+    // Kept alive with the reader, as the other endpoints do: a reader dropped after the
+    // participant's event loop ended logs an error from rustdds.
+    _participant: DomainParticipant,
     newest: Option<Tilt>,
     bad_logged: bool,
 }
@@ -70,6 +73,7 @@ impl LowStatePosture {
             .map_err(|e| dds_err("reader", LOW_STATE_TOPIC, e))?;
         Ok(LowStatePosture {
             reader,
+            _participant: participant.clone(),
             newest: None,
             bad_logged: false,
         })
