@@ -285,3 +285,168 @@ fn the_native_policy_drives_the_closed_loop() {
         text(&o.stderr)
     );
 }
+
+/// Every file under `dir` (relative path → bytes).
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+fn json_without_timings(path: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    without_timings(&mut v);
+    v
+}
+
+#[test]
+fn three_shards_merged_equal_one_run() {
+    let root = tempfile::tempdir().unwrap();
+    let bench = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--suite",
+            "all",
+            "--policy",
+            "oracle",
+            "--episodes",
+            "1",
+            "--runs",
+            "2",
+            "--max-steps",
+            "12",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = egoactor(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        o
+    };
+    let whole = root.path().join("whole");
+    bench(&whole, &[]);
+    let shards: Vec<_> = (0..3).map(|i| root.path().join(format!("s{i}"))).collect();
+    for (i, dir) in shards.iter().enumerate() {
+        let o = bench(dir, &["--shard", &format!("{i}/3")]);
+        assert!(
+            text(&o.stdout).contains(&format!("shard {i} of 3")),
+            "{}",
+            text(&o.stdout)
+        );
+    }
+    // 5 suites x 1 episode x 2 runs = 10 jobs: 4, 3 and 3.
+    let count = |d: &Path| std::fs::read_dir(d.join("episodes")).unwrap().count();
+    assert_eq!(
+        shards.iter().map(|d| count(d)).collect::<Vec<_>>(),
+        [4, 3, 3]
+    );
+
+    let merged = root.path().join("merged");
+    let mut args = vec!["bench", "merge"];
+    let names: Vec<String> = shards
+        .iter()
+        .rev()
+        .map(|d| d.display().to_string())
+        .collect();
+    args.extend(names.iter().map(String::as_str));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let o = egoactor(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+
+    assert_eq!(
+        json_without_timings(&merged.join("report.json")),
+        json_without_timings(&whole.join("report.json"))
+    );
+    assert_eq!(
+        json_without_timings(&merged.join("shard.json")),
+        json_without_timings(&whole.join("shard.json"))
+    );
+    let (a, b) = (
+        tree(&whole.join("episodes")),
+        tree(&merged.join("episodes")),
+    );
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        b.keys().collect::<Vec<_>>(),
+        "the same files"
+    );
+    for (name, bytes) in &a {
+        if !name.ends_with("timings.jsonl") {
+            assert!(
+                bytes == &b[name],
+                "{name} differs between the merge and one run"
+            );
+        }
+    }
+    assert!(std::fs::read(merged.join("report.md")).unwrap().len() > 100);
+}
+
+#[test]
+fn merges_of_missing_or_foreign_shards_are_refused_by_name() {
+    let root = tempfile::tempdir().unwrap();
+    let bench = |out: &Path, shard: &str, seed: &str| {
+        let o = egoactor(&[
+            "bench",
+            "--suite",
+            "traverse",
+            "--policy",
+            "stop",
+            "--episodes",
+            "2",
+            "--runs",
+            "1",
+            "--seed",
+            seed,
+            "--shard",
+            shard,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    };
+    let (a, b, c) = (
+        root.path().join("a"),
+        root.path().join("b"),
+        root.path().join("c"),
+    );
+    bench(&a, "0/2", "1");
+    bench(&b, "1/2", "2");
+    bench(&c, "0/2", "1");
+    let merge = |dirs: &[&Path], out: &str| {
+        let mut args = vec!["bench".to_string(), "merge".to_string()];
+        args.extend(dirs.iter().map(|d| d.display().to_string()));
+        args.extend(["--out".into(), root.path().join(out).display().to_string()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = egoactor(&args);
+        assert!(!o.status.success());
+        text(&o.stderr)
+    };
+    let e = merge(&[&a], "m1");
+    assert!(e.contains("shard(s) 1 of 2 missing"), "{e}");
+    let e = merge(&[&a, &b], "m2");
+    assert!(
+        e.contains("another benchmark") && e.contains("seed = \"2\""),
+        "{e}"
+    );
+    let e = merge(&[&a, &c], "m3");
+    assert!(e.contains("shard 0 of 2 is both"), "{e}");
+    let o = egoactor(&["bench", "--shard", "2/2", "--policy", "stop", "--out", "x"]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("shard 2 of 2"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -19,6 +19,9 @@ pub enum Error {
     /// A policy could not be built.
     #[error(transparent)]
     Policy(#[from] ego_policy::Error),
+    /// A shard that cannot be run or merged (`--shard`, `bench merge`).
+    #[error("shards: {0}")]
+    Shard(String),
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

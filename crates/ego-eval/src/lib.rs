@@ -7,7 +7,8 @@
 //! episode becomes an [`EpisodeOutcome`], summarized per run with
 //! [`summarize`] and over runs with [`mean_of_runs`] into a [`Report`]
 //! (`report.json`, `report.md`, `success_vs_threshold.png`; schema in
-//! [`Report`]'s module docs).
+//! [`Report`]'s module docs). [`run_shard`] runs one shard of a benchmark split over
+//! machines and [`merge_shards`] joins the shards' folders.
 
 mod error;
 mod files;
@@ -17,6 +18,7 @@ mod plot;
 mod raster;
 mod report;
 mod runner;
+mod shard;
 mod ssim;
 
 pub use self::error::{Error, Result};
@@ -31,7 +33,8 @@ pub use self::report::{
     GEODESIC_DEFINITION, REPORT_VERSION, Report, SuiteReport, VIEW_SIMILARITY_DEFINITION,
 };
 pub use self::runner::{
-    BenchConfig, EpisodeResult, generate, parse_suites, run_all, run_episode, run_episode_with,
-    write_steps,
+    BenchConfig, EpisodeResult, generate, jobs, parse_suites, run_all, run_episode,
+    run_episode_with, run_shard, write_steps,
 };
+pub use self::shard::{MAX_SHARDS, SHARD_VERSION, Shard, ShardManifest, ShardResult, merge_shards};
 pub use self::ssim::{luminance, ssim, ssim_rgb};

@@ -85,15 +85,37 @@ impl Report {
         noise: &str,
         results: &[EpisodeResult],
     ) -> Report {
+        Report::from_outcomes(
+            policy,
+            seed,
+            episodes,
+            runs,
+            noise,
+            results
+                .iter()
+                .map(|r| (r.suite.to_string(), r.run, &r.outcome)),
+        )
+    }
+
+    /// Builds the report from `(suite, run, outcome)` of every episode run, in the
+    /// runner's order (what a merge of shards has, [`crate::merge_shards`]).
+    pub fn from_outcomes<'a>(
+        policy: &str,
+        seed: u64,
+        episodes: usize,
+        runs: usize,
+        noise: &str,
+        outcomes: impl IntoIterator<Item = (String, usize, &'a crate::metrics::EpisodeOutcome)>,
+    ) -> Report {
         let mut by_suite: BTreeMap<String, BTreeMap<usize, Vec<crate::metrics::EpisodeOutcome>>> =
             BTreeMap::new();
-        for r in results {
+        for (suite, run, outcome) in outcomes {
             by_suite
-                .entry(r.suite.to_string())
+                .entry(suite)
                 .or_default()
-                .entry(r.run)
+                .entry(run)
                 .or_default()
-                .push(r.outcome.clone());
+                .push(outcome.clone());
         }
         let suites = by_suite
             .into_iter()

@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::metrics::EpisodeOutcome;
+use crate::shard::Shard;
 use crate::ssim::ssim_rgb;
 
 /// What to run.
@@ -186,13 +187,35 @@ pub fn run_all(
     episodes: &[Arc<Episode>],
     each: &(dyn Fn(&EpisodeResult) -> Result<()> + Sync),
 ) -> Result<Vec<EpisodeResult>> {
-    let jobs: Vec<(usize, &Arc<Episode>)> = (1..=config.runs)
-        .flat_map(|run| episodes.iter().map(move |e| (run, e)))
+    let results = run_shard(config, episodes, Shard::WHOLE, each)?;
+    Ok(results.into_iter().map(|(_, r)| r).collect())
+}
+
+/// The jobs (episode × run) of the whole benchmark, in the runner's fixed order: run 1
+/// of every episode, then run 2, ...
+pub fn jobs(config: &BenchConfig, episodes: &[Arc<Episode>]) -> Vec<(usize, Arc<Episode>)> {
+    (1..=config.runs)
+        .flat_map(|run| episodes.iter().map(move |e| (run, Arc::clone(e))))
+        .collect()
+}
+
+/// [`run_all`] for the jobs of `shard` only (see [`crate::shard`]), each result with its
+/// job's index in the whole benchmark's order.
+pub fn run_shard(
+    config: &BenchConfig,
+    episodes: &[Arc<Episode>],
+    shard: Shard,
+    each: &(dyn Fn(&EpisodeResult) -> Result<()> + Sync),
+) -> Result<Vec<(usize, EpisodeResult)>> {
+    let jobs: Vec<(usize, (usize, Arc<Episode>))> = jobs(config, episodes)
+        .into_iter()
+        .enumerate()
+        .filter(|(j, _)| shard.takes(*j))
         .collect();
-    let one = |(run, e): &(usize, &Arc<Episode>)| {
+    let one = |(j, (run, e)): &(usize, (usize, Arc<Episode>))| {
         let r = run_episode(e, *run, config)?;
         each(&r)?;
-        Ok(r)
+        Ok((*j, r))
     };
     // A shared in-process model decides one request at a time: queueing
     // episodes on it would only eat their decision time budgets.

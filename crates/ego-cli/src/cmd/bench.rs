@@ -1,21 +1,34 @@
 //! `egoactor bench`: run a policy on the simulator's suites and write the
 //! paper-style report.
 
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::Context;
 use ego_eval::{
-    BenchConfig, Report, parse_suites, run_all, success_plot, write_atomic, write_steps,
+    BenchConfig, Report, Shard, ShardManifest, merge_shards, parse_suites, run_shard, success_plot,
+    write_atomic, write_steps,
 };
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::episode_args::{AgentArgs, PolicyArgs};
 
 /// Runs suites × episodes × runs and writes `DIR/report.json`, `DIR/report.md`,
-/// `DIR/success_vs_threshold.png` and `DIR/episodes/<id>/{steps.jsonl,map.png}`.
+/// `DIR/success_vs_threshold.png`, `DIR/shard.json` and
+/// `DIR/episodes/<id>/{steps.jsonl,map.png}`.
 #[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Args {
+    #[command(subcommand)]
+    action: Option<Action>,
+    #[command(flatten)]
+    bench: BenchArgs,
+}
+
+/// What to benchmark, and where the results go.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
     /// `all` or a comma-separated list: hri-single, hri-multi, manip, traverse, vln.
     #[arg(long, default_value = "all")]
     suite: String,
@@ -31,8 +44,14 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Output folder.
-    #[arg(long, value_name = "DIR")]
-    out: PathBuf,
+    #[arg(long, value_name = "DIR", required = true)]
+    out: Option<PathBuf>,
+    /// Run only shard I of N (from 0) of the episode runs, into a complete folder of its
+    /// own; `bench merge` joins the N folders. `auto`: the shard a Slurm job array
+    /// (`SLURM_ARRAY_TASK_ID` of `SLURM_ARRAY_TASK_COUNT`) or a Kubernetes Indexed Job
+    /// (`JOB_COMPLETION_INDEX` of `EGO_SHARDS`) names.
+    #[arg(long, value_name = "I/N|auto")]
+    shard: Option<String>,
     /// Also save every camera frame of every episode as PNG.
     #[arg(long)]
     save_frames: bool,
@@ -40,8 +59,77 @@ pub struct Args {
     agent: AgentArgs,
 }
 
+/// `bench`'s subcommands.
+#[derive(clap::Subcommand, Debug)]
+enum Action {
+    /// Joins the folders of a sharded benchmark (`bench --shard I/N`) into the folder one
+    /// job would have written: episodes, report.json, report.md, the plot, shard.json.
+    Merge {
+        /// The shard folders, all N of them.
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<PathBuf>,
+        /// The merged folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+}
+
+/// Writes `report.json`, `report.md` and the plot into `out`; returns the Markdown.
+fn write_report(out: &Path, report: &Report) -> anyhow::Result<String> {
+    write_atomic(&out.join("report.json"), report.to_json().as_bytes())?;
+    let md = report.to_markdown();
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    let plot = out.join("success_vs_threshold.png");
+    success_plot(report)
+        .save(&plot)
+        .with_context(|| format!("writing {}", plot.display()))?;
+    Ok(md)
+}
+
+fn print_summary(md: &str, out: &Path) {
+    let summary: String = md
+        .lines()
+        .skip_while(|l| !l.starts_with("## Summary"))
+        .take_while(|l| !l.starts_with("## ") || l.starts_with("## Summary"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    println!("{}", summary.trim_end());
+    println!("\nwrote {}", out.join("report.json").display());
+}
+
+fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    if out.join("shard.json").exists() || out.join("episodes").exists() {
+        anyhow::bail!(
+            "{} already holds a benchmark: merge into a new folder",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let (report, manifest) = merge_shards(dirs, out)?;
+    write_atomic(&out.join("shard.json"), manifest.to_json().as_bytes())?;
+    let md = write_report(out, &report)?;
+    print_summary(&md, out);
+    Ok(())
+}
+
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
+        match self.action {
+            Some(Action::Merge { dirs, out }) => merge(&dirs, &out),
+            None => self.bench.run(),
+        }
+    }
+}
+
+impl BenchArgs {
+    fn run(self) -> anyhow::Result<()> {
+        // clap requires both unless a subcommand is given.
+        let out_dir = self.out.clone().context("bench needs --out DIR")?;
+        anyhow::ensure!(self.policy.name().is_some(), "bench needs --policy");
+        let shard = match &self.shard {
+            Some(s) => s.parse::<Shard>()?,
+            None => Shard::WHOLE,
+        };
         anyhow::ensure!(self.runs > 0, "--runs must be at least 1");
         anyhow::ensure!(self.episodes > 0, "--episodes must be at least 1");
         let config = BenchConfig {
@@ -54,10 +142,12 @@ impl Args {
             noise: self.agent.noise()?,
             save_frames: self.save_frames,
         };
-        std::fs::create_dir_all(&self.out)
-            .with_context(|| format!("creating {}", self.out.display()))?;
+        std::fs::create_dir_all(&out_dir)
+            .with_context(|| format!("creating {}", out_dir.display()))?;
         let episodes = ego_eval::generate(&config)?;
-        let bar = ProgressBar::new((episodes.len() * config.runs) as u64);
+        let jobs = episodes.len() * config.runs;
+        let mine = (0..jobs).filter(|&j| shard.takes(j)).count();
+        let bar = ProgressBar::new(mine as u64);
         bar.set_style(
             ProgressStyle::with_template(
                 "{bar:40} {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
@@ -65,8 +155,8 @@ impl Args {
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         let failures = Mutex::new(0usize);
-        let out = self.out.clone();
-        let results = run_all(&config, &episodes, &|r| {
+        let out = out_dir.clone();
+        let results = run_shard(&config, &episodes, shard, &|r| {
             write_steps(&out, r)?;
             if !r.outcome.task_success {
                 *failures
@@ -79,29 +169,48 @@ impl Args {
         })?;
         bar.finish_and_clear();
         let noise = self.agent.noise.clone();
-        let report = Report::from_results(
+        let key = self.key(&config);
+        let indexed: Vec<(usize, &ego_eval::EpisodeResult)> =
+            results.iter().map(|(j, r)| (*j, r)).collect();
+        let manifest = ShardManifest::new(shard, key, jobs, &indexed);
+        write_atomic(&out_dir.join("shard.json"), manifest.to_json().as_bytes())?;
+        let report = Report::from_outcomes(
             &config.policy.name(),
             config.seed,
             config.episodes,
             config.runs,
             &noise,
-            &results,
+            results
+                .iter()
+                .map(|(_, r)| (r.suite.to_string(), r.run, &r.outcome)),
         );
-        write_atomic(&self.out.join("report.json"), report.to_json().as_bytes())?;
-        let md = report.to_markdown();
-        write_atomic(&self.out.join("report.md"), md.as_bytes())?;
-        let plot = self.out.join("success_vs_threshold.png");
-        success_plot(&report)
-            .save(&plot)
-            .with_context(|| format!("writing {}", plot.display()))?;
-        let summary: String = md
-            .lines()
-            .skip_while(|l| !l.starts_with("## Summary"))
-            .take_while(|l| !l.starts_with("## ") || l.starts_with("## Summary"))
-            .collect::<Vec<_>>()
-            .join("\n");
-        println!("{}", summary.trim_end());
-        println!("\nwrote {}", self.out.join("report.json").display());
+        let md = write_report(&out_dir, &report)?;
+        if shard != Shard::WHOLE {
+            println!(
+                "shard {} of {}: {mine} of {jobs} episode runs (the report covers these only; \
+                 `egoactor bench merge` joins the shards)",
+                shard.index, shard.count
+            );
+        }
+        print_summary(&md, &out_dir);
         Ok(())
+    }
+
+    /// Everything that makes two shards parts of one benchmark.
+    fn key(&self, config: &BenchConfig) -> BTreeMap<String, String> {
+        let suites: Vec<String> = config.suites.iter().map(ToString::to_string).collect();
+        [
+            ("policy", config.policy.name()),
+            ("seed", config.seed.to_string()),
+            ("episodes", config.episodes.to_string()),
+            ("runs", config.runs.to_string()),
+            ("noise", self.agent.noise.clone()),
+            ("suites", suites.join(",")),
+            ("agent", format!("{:?}", config.agent)),
+            ("save_frames", config.save_frames.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
     }
 }

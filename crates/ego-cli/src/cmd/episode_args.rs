@@ -22,8 +22,8 @@ pub struct PolicyArgs {
     /// server: --endpoint and --model), session (EgoActing sessions on
     /// `egoactor serve`, one frame up per step: --endpoint and --model), or
     /// native (Qwen3-VL in this process: --model-dir, optionally --lora).
-    #[arg(long)]
-    pub policy: String,
+    #[arg(long, required = true)]
+    pub policy: Option<String>,
     /// Base URL of the server for `--policy http`, e.g. `http://127.0.0.1:8000/v1`.
     #[arg(long, value_name = "URL")]
     pub endpoint: Option<String>,
@@ -57,9 +57,15 @@ pub struct PolicyArgs {
 }
 
 impl PolicyArgs {
+    /// The `--policy` given (clap requires it, unless a subcommand such as `bench merge`
+    /// runs instead).
+    pub fn name(&self) -> Option<&str> {
+        self.policy.as_deref().filter(|p| !p.is_empty())
+    }
+
     /// The policy of a simulated episode or benchmark.
     pub fn spec(&self) -> anyhow::Result<PolicySpec> {
-        Ok(match self.policy.as_str() {
+        Ok(match self.policy.as_deref().unwrap_or_default() {
             "http" => PolicySpec::Http(self.http_config()?),
             "session" => PolicySpec::Session(self.http_config()?),
             "native" => PolicySpec::Shared(self.native()?),
@@ -70,7 +76,7 @@ impl PolicyArgs {
     /// The policy of a robot episode: one that needs no simulator (http,
     /// native, replay:FILE or stop), built without the benchmark.
     pub fn robot_policy(&self) -> anyhow::Result<Box<dyn Policy + Send>> {
-        Ok(match self.policy.as_str() {
+        Ok(match self.policy.as_deref().unwrap_or_default() {
             "http" => Box::new(HttpPolicy::new(self.http_config()?)?),
             // EgoActing sessions: the camera's JPEG goes up untouched, once.
             "session" => Box::new(SessionPolicy::new(self.http_config()?)?),

@@ -47,7 +47,7 @@ impl Args {
             return self.robot.run(&self.policy, &self.agent, self.seed);
         }
         let suite = self.suite.context("--suite is required without --robot")?;
-        anyhow::ensure!(!self.policy.policy.is_empty(), "--policy is required");
+        anyhow::ensure!(self.policy.name().is_some(), "--policy is required");
         let episode = Arc::new(generate_episode(suite, self.seed, self.episode)?);
         let config = BenchConfig {
             suites: vec![suite],

@@ -269,7 +269,7 @@ impl RobotArgs {
             .as_deref()
             .context("a robot episode needs --camera tcp://<robot>:5555 (the G1 image server)")?;
         anyhow::ensure!(
-            !policy.policy.is_empty(),
+            policy.name().is_some(),
             "a robot episode needs --policy (http, native, replay:FILE or stop)"
         );
         let decider = policy.robot_policy()?;
