@@ -4,6 +4,9 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod support;
+use support::files::tree;
+
 fn egoactor(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_egoactor"))
         .args(args)
@@ -284,24 +287,6 @@ fn the_native_policy_drives_the_closed_loop() {
         "{}",
         text(&o.stderr)
     );
-}
-
-/// Every file under `dir` (relative path → bytes).
-fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(root, &p, out);
-            } else {
-                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut out = std::collections::BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
 }
 
 fn json_without_timings(path: &Path) -> serde_json::Value {

@@ -2,10 +2,12 @@
 //! build resumes to the same bytes, bad inputs name file and line, exports.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
+
+mod support;
+use support::files::tree;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_egoactor"))
@@ -28,23 +30,6 @@ fn fixture(rel: &str) -> String {
 fn ok(o: &Output) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(root, &p, out);
-            } else {
-                let rel = p.strip_prefix(root).unwrap().display().to_string();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
 }
 
 fn sim_args(out: &Path) -> Vec<String> {
@@ -92,6 +77,58 @@ fn a_killed_sim_build_resumes_to_the_same_bytes() {
     assert_eq!(tree(&dir), tree(&fresh));
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&fresh);
+}
+
+#[test]
+fn two_parts_merged_equal_one_sim_build_byte_for_byte() {
+    let whole = scratch("whole-for-parts");
+    let said = ok(&bin().args(sim_args(&whole)).output().unwrap());
+    assert!(said.contains("samples in 3 shards"), "{said}");
+    // 3 shard files, 2 parts: part 0 writes shards 0 and 2, part 1 shard 1.
+    let parts: Vec<PathBuf> = (0..2).map(|i| scratch(&format!("part{i}"))).collect();
+    for (i, dir) in parts.iter().enumerate() {
+        ok(&bin()
+            .args(sim_args(dir))
+            .args(["--shard", &format!("{i}/2")])
+            .output()
+            .unwrap());
+        let m = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+        assert!(m.contains(&format!("\"index\": {i}")), "{m}");
+    }
+    assert!(parts[0].join("shard-00002.jsonl").is_file());
+    assert!(!parts[0].join("shard-00001.jsonl").exists());
+    let merged = scratch("merged-parts");
+    let said = ok(&bin()
+        .args(["data", "merge"])
+        .args(parts.iter().rev())
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap());
+    assert!(said.contains("samples in 3 shards"), "{said}");
+    assert_eq!(tree(&merged), tree(&whole), "the merge is the whole build");
+
+    // A missing part, a repeated one and a part of another build are refused by name.
+    let refused = |dirs: &[&Path], out: &str| {
+        let o = bin()
+            .args(["data", "merge"])
+            .args(dirs)
+            .arg("--out")
+            .arg(scratch(out))
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = refused(&[&parts[0]], "m-missing");
+    assert!(e.contains("part(s) 1 of 2 missing"), "{e}");
+    let e = refused(&[&parts[0], &parts[0]], "m-twice");
+    assert!(e.contains("part 0 of 2 is both"), "{e}");
+    let e = refused(&[&parts[0], &whole], "m-foreign");
+    assert!(e.contains("is not a part of the build"), "{e}");
+    for d in parts.iter().chain([&whole, &merged]) {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]

@@ -35,7 +35,7 @@ fn shard_json(dir: &Path) -> Vec<serde_json::Value> {
 fn demonstrations_are_the_benchmarks_oracle_steps() {
     let out = tempfile::tempdir().unwrap();
     let c = config(2, PolicySpec::Oracle);
-    let m = build_sim(out.path(), &c, 16, &NoProgress).unwrap();
+    let m = build_sim(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!((m.source.as_str(), m.units, m.shards.len()), ("sim", 2, 1));
     let samples = shard_json(out.path());
     assert_eq!(samples.len() as u64, m.samples);

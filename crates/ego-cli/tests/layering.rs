@@ -3,7 +3,8 @@
 //! tiers; crates of one tier never depend on each other. The tiers, lowest
 //! first, as the README's Layout section draws them:
 //!
-//! 0. `ego-action`, `ego-rng` — the action language · seeded randomness
+//! 0. `ego-action`, `ego-rng`, `ego-shard` — the action language · seeded randomness ·
+//!    work split over machines
 //! 1. `ego-context` — memory, sample, prompt
 //! 2. `ego-policy` — the Policy trait and the robot-usable policies
 //! 3. `ego-qwen3vl` — native inference (a Policy)
@@ -17,7 +18,7 @@ use std::collections::BTreeMap;
 use std::process::Command;
 
 const TIERS: &[&[&str]] = &[
-    &["ego-action", "ego-rng"],
+    &["ego-action", "ego-rng", "ego-shard"],
     &["ego-context"],
     &["ego-policy"],
     &["ego-qwen3vl"],

@@ -32,9 +32,15 @@ fn config() -> SimConfig {
 fn sim_source(c: &mut Criterion) {
     let config = config();
     let probe = tempfile::tempdir().unwrap();
-    let samples = build_sim(probe.path(), &config, 16, &NoProgress)
-        .unwrap()
-        .samples;
+    let samples = build_sim(
+        probe.path(),
+        &config,
+        16,
+        ego_data::Shard::WHOLE,
+        &NoProgress,
+    )
+    .unwrap()
+    .samples;
     let mut g = c.benchmark_group("data_sim");
     g.throughput(Throughput::Elements(samples));
     g.sample_size(10);
@@ -43,7 +49,7 @@ fn sim_source(c: &mut Criterion) {
     g.bench_function(format!("{samples}_samples"), |b| {
         b.iter_with_setup(
             || tempfile::tempdir().unwrap(),
-            |dir| build_sim(dir.path(), &config, 16, &NoProgress).unwrap(),
+            |dir| build_sim(dir.path(), &config, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap(),
         );
     });
     g.finish();

@@ -28,7 +28,9 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::files::{remove_stale_temps, write_atomic};
-use crate::manifest::{DATASET_FORMAT, ImagesInfo, Manifest, ShardInfo, action_type, target_flags};
+use crate::manifest::{
+    DATASET_FORMAT, ImagesInfo, Manifest, Part, ShardInfo, action_type, target_flags,
+};
 
 /// What is being built: the manifest's identity of the build.
 #[derive(Debug, Clone)]
@@ -41,6 +43,9 @@ pub struct BuildSpec {
     pub seed: Option<u64>,
     /// Units per shard (at least 1).
     pub shard_size: usize,
+    /// The part of the build to write, when it is split over machines: the shard files
+    /// whose number is `part.index` modulo `part.count` ([`merge_parts`] joins them).
+    pub part: ego_shard::Shard,
     /// Image sizes and quality.
     pub images: ImageOptions,
 }
@@ -194,14 +199,15 @@ pub fn build<U: Sync>(
     let chunks: Vec<&[(String, U)]> = units.chunks(spec.shard_size).collect();
     let done: std::collections::HashSet<String> =
         manifest.shards.iter().map(|s| s.file.clone()).collect();
+    let mine = |i: usize| spec.part.takes(i);
     let todo: usize = (chunks.iter().enumerate())
-        .filter(|(i, _)| !done.contains(&shard_name(*i)))
+        .filter(|(i, _)| mine(*i) && !done.contains(&shard_name(*i)))
         .map(|(_, c)| c.len())
         .sum();
     progress.start(todo);
     for (i, chunk) in chunks.iter().enumerate() {
         let file = shard_name(i);
-        if done.contains(&file) {
+        if !mine(i) || done.contains(&file) {
             continue;
         }
         let outputs: Vec<UnitOutput> = chunk
@@ -311,7 +317,117 @@ fn new_manifest(spec: &BuildSpec, units: usize) -> Manifest {
         samples_with: BTreeMap::new(),
         skipped: BTreeMap::new(),
         shards: Vec::new(),
+        part: (spec.part != ego_shard::Shard::WHOLE).then_some(Part {
+            index: spec.part.index,
+            of: spec.part.count,
+        }),
     }
+}
+
+/// Joins the part folders of a build split over machines (`--shard I/N`, each a
+/// complete build of its shard files) into `out`: every shard file and its units'
+/// images copied, and the manifest of the whole build, byte for byte what one job
+/// writes. Refuses parts of different builds, a missing or repeated part, a part not
+/// finished, and an output folder that already holds a dataset, naming them.
+pub fn merge_parts(dirs: &[PathBuf], out: &Path) -> Result<Manifest> {
+    let refuse = |message: String| Error::Option(format!("data merge: {message}"));
+    let first = dirs
+        .first()
+        .ok_or_else(|| refuse("name the part folders".into()))?;
+    if out.join("manifest.json").exists() {
+        return Err(refuse(format!(
+            "{} already holds a dataset: merge into a new folder",
+            out.display()
+        )));
+    }
+    let parts = dirs
+        .iter()
+        .map(|d| Manifest::read(d))
+        .collect::<Result<Vec<_>>>()?;
+    let reference = &parts[0];
+    let of = reference.part.map_or(1, |p| p.of);
+    let mut seen: BTreeMap<usize, &PathBuf> = BTreeMap::new();
+    for (dir, m) in dirs.iter().zip(&parts) {
+        let part = m.part.unwrap_or(Part { index: 0, of: 1 });
+        if !m.same_build_but_part(reference) || part.of != of {
+            return Err(refuse(format!(
+                "{} is not a part of the build in {} (another source, arguments, seed, shard                  size or part count)",
+                dir.display(),
+                first.display()
+            )));
+        }
+        if !m.complete {
+            return Err(refuse(format!(
+                "{} is not finished (rerun its build to complete it)",
+                dir.display()
+            )));
+        }
+        if let Some(other) = seen.insert(part.index, dir) {
+            return Err(refuse(format!(
+                "part {} of {of} is both {} and {}",
+                part.index,
+                other.display(),
+                dir.display()
+            )));
+        }
+    }
+    let missing: Vec<String> = (0..of)
+        .filter(|i| !seen.contains_key(i))
+        .map(|i| i.to_string())
+        .collect();
+    if !missing.is_empty() {
+        return Err(refuse(format!(
+            "part(s) {} of {of} missing (given {})",
+            missing.join(", "),
+            dirs.len()
+        )));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io("create folder", out, e))?;
+    let mut merged = Manifest {
+        part: None,
+        shards: Vec::new(),
+        ..reference.clone()
+    };
+    for (dir, m) in dirs.iter().zip(&parts) {
+        for s in &m.shards {
+            let bytes = std::fs::read(dir.join(&s.file))
+                .map_err(|e| Error::io("read", dir.join(&s.file), e))?;
+            if let Err(why) = s.verify(&bytes) {
+                return Err(refuse(format!("{}: {why}", dir.join(&s.file).display())));
+            }
+            write_atomic(&out.join(&s.file), &bytes)?;
+            for unit in &s.units {
+                copy_tree(
+                    &dir.join("images").join(unit),
+                    &out.join("images").join(unit),
+                )?;
+            }
+            merged.shards.push(s.clone());
+        }
+    }
+    merged.shards.sort_by(|a, b| a.file.cmp(&b.file));
+    merged.complete = true;
+    merged.total();
+    write_atomic(&out.join("manifest.json"), merged.to_json().as_bytes())?;
+    Ok(merged)
+}
+
+/// Copies the files under `from` (a unit's images) to `to`; nothing when it does not
+/// exist (a unit without images).
+fn copy_tree(from: &Path, to: &Path) -> Result<()> {
+    if !from.exists() {
+        return Ok(());
+    }
+    if from.is_dir() {
+        std::fs::create_dir_all(to).map_err(|e| Error::io("create folder", to, e))?;
+        for e in std::fs::read_dir(from).map_err(|e| Error::io("read folder", from, e))? {
+            let e = e.map_err(|e| Error::io("read folder", from, e))?;
+            copy_tree(&e.path(), &to.join(e.file_name()))?;
+        }
+        return Ok(());
+    }
+    let bytes = std::fs::read(from).map_err(|e| Error::io("read", from, e))?;
+    write_atomic(to, &bytes)
 }
 
 fn shard_name(i: usize) -> String {

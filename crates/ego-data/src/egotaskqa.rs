@@ -477,6 +477,7 @@ pub fn build_egotaskqa(
     dir: &Path,
     config: &EgoTaskQaConfig,
     shard_size: usize,
+    part: ego_shard::Shard,
     progress: &dyn Progress,
 ) -> Result<Manifest> {
     if !(config.fps.is_finite() && config.fps > 0.0) {
@@ -500,6 +501,7 @@ pub fn build_egotaskqa(
         }),
         seed: Some(config.seed),
         shard_size,
+        part,
         images: ImageOptions::default(),
     };
     build(

@@ -42,7 +42,9 @@ mod poses;
 mod sim;
 mod vlnce;
 
-pub use self::dataset::{BuildSpec, NoProgress, Progress, UnitContext, build, read_samples};
+pub use self::dataset::{
+    BuildSpec, NoProgress, Progress, UnitContext, build, merge_parts, read_samples,
+};
 pub use self::egotaskqa::{EgoTaskQaConfig, build_egotaskqa, clean_action_name};
 pub use self::error::{Error, Result};
 pub use self::export::{Balance, ExportFormat, ExportSummary, balance_copies, export};
@@ -51,7 +53,8 @@ pub use self::frame_list::{
     DEFAULT_MAX_TIME_DIFF, Matched, TimedFrame, interpolate, match_frames, read_frame_list,
 };
 pub use self::manifest::{
-    DATASET_FORMAT, DATASET_FORMAT_V1, ImagesInfo, Manifest, ShardInfo, action_type, target_flags,
+    DATASET_FORMAT, DATASET_FORMAT_V1, ImagesInfo, Manifest, Part, ShardInfo, action_type,
+    target_flags,
 };
 pub use self::pose::{
     CameraPose, MotionFrame, PoseFormat, TUM_NANOSECOND_STEP, TUM_NANOSECONDS_FROM, mean_down,
@@ -63,3 +66,4 @@ pub use self::poses::{
 };
 pub use self::sim::{SimConfig, build_sim, sim_units};
 pub use self::vlnce::{VlnceConfig, build_vlnce};
+pub use ego_shard::Shard;

@@ -102,6 +102,21 @@ pub struct Manifest {
     pub skipped: BTreeMap<String, u64>,
     /// The shards written, in order.
     pub shards: Vec<ShardInfo>,
+    /// Which part of a build split over machines this folder holds (`--shard I/N`:
+    /// the shard files whose number is I modulo N); absent for a whole build, and
+    /// after `data merge`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub part: Option<Part>,
+}
+
+/// Part `index` of `of` of a build split over machines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Part {
+    /// Which part, from 0.
+    pub index: usize,
+    /// Of how many.
+    pub of: usize,
 }
 
 impl Manifest {
@@ -160,6 +175,16 @@ impl Manifest {
             && self.images == other.images
             && self.shard_size == other.shard_size
             && self.units == other.units
+            && self.part == other.part
+    }
+
+    /// [`Manifest::same_build`] apart from the part: two parts of one build.
+    pub(crate) fn same_build_but_part(&self, other: &Manifest) -> bool {
+        Manifest {
+            part: other.part,
+            ..self.clone()
+        }
+        .same_build(other)
     }
 
     /// Recomputes the totals from the shards.

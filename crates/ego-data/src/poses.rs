@@ -374,7 +374,12 @@ pub const INTERVAL_RANGE: std::ops::RangeInclusive<f64> = 0.01..=3600.0;
 pub const KITTI_FPS_RANGE: std::ops::RangeInclusive<f64> = 0.1..=1000.0;
 
 /// Builds (or resumes) a dataset from one video's poses in `dir`.
-pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) -> Result<Manifest> {
+pub fn build_poses(
+    dir: &Path,
+    config: &PosesConfig,
+    part: ego_shard::Shard,
+    progress: &dyn Progress,
+) -> Result<Manifest> {
     if !(config.interval.is_finite() && INTERVAL_RANGE.contains(&config.interval)) {
         return Err(Error::Option(format!(
             "--interval must be in [{}, {}] seconds, got {:?}",
@@ -410,6 +415,7 @@ pub fn build_poses(dir: &Path, config: &PosesConfig, progress: &dyn Progress) ->
         }),
         seed: None,
         shard_size: 1,
+        part,
         images: ImageOptions::default(),
     };
     build(

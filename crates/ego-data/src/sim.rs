@@ -209,6 +209,7 @@ pub fn build_sim(
     dir: &std::path::Path,
     config: &SimConfig,
     shard_size: usize,
+    part: ego_shard::Shard,
     progress: &dyn Progress,
 ) -> Result<Manifest> {
     let units = sim_units(config)?;
@@ -217,6 +218,7 @@ pub fn build_sim(
         params: config.params(),
         seed: Some(config.seed),
         shard_size,
+        part,
         images: ego_context::ImageOptions::default(),
     };
     build(

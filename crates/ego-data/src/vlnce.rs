@@ -269,6 +269,7 @@ pub fn build_vlnce(
     dir: &Path,
     config: &VlnceConfig,
     shard_size: usize,
+    part: ego_shard::Shard,
     progress: &dyn Progress,
 ) -> Result<Manifest> {
     let units = units(config)?;
@@ -283,6 +284,7 @@ pub fn build_vlnce(
         }),
         seed: Some(config.seed),
         shard_size,
+        part,
         images: ImageOptions::default(),
     };
     build(

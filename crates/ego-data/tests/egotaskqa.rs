@@ -33,7 +33,14 @@ fn summary(s: &serde_json::Value) -> (u64, String, String) {
 #[test]
 fn without_poses_only_manipulation_and_stop_targets() {
     let out = tempfile::tempdir().unwrap();
-    let m = build_egotaskqa(out.path(), &config(false), 16, &NoProgress).unwrap();
+    let m = build_egotaskqa(
+        out.path(),
+        &config(false),
+        16,
+        ego_data::Shard::WHOLE,
+        &NoProgress,
+    )
+    .unwrap();
     assert_eq!(m.skipped.get("movement_without_poses"), Some(&14));
     let samples = shard_json(out.path());
     let got: Vec<_> = samples.iter().map(summary).collect();
@@ -92,7 +99,14 @@ fn without_poses_only_manipulation_and_stop_targets() {
 #[test]
 fn with_poses_movement_targets_come_from_the_trajectory() {
     let out = tempfile::tempdir().unwrap();
-    let m = build_egotaskqa(out.path(), &config(true), 16, &NoProgress).unwrap();
+    let m = build_egotaskqa(
+        out.path(),
+        &config(true),
+        16,
+        ego_data::Shard::WHOLE,
+        &NoProgress,
+    )
+    .unwrap();
     assert!(m.skipped.is_empty(), "{:?}", m.skipped);
     let samples = shard_json(out.path());
     let got: Vec<_> = samples.iter().map(summary).collect();
@@ -136,7 +150,7 @@ fn an_interval_ending_before_its_start_names_file_and_line() {
     let mut c = config(false);
     c.intervals = data("egotaskqa/end_before_start.json");
     let out = tempfile::tempdir().unwrap();
-    let e = build_egotaskqa(out.path(), &c, 16, &NoProgress)
+    let e = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(
@@ -164,7 +178,7 @@ fn a_missing_frame_names_the_intervals_line_and_the_file() {
     let mut c = config(false);
     c.frames = root.path().to_path_buf();
     let out = tempfile::tempdir().unwrap();
-    let e = build_egotaskqa(out.path(), &c, 16, &NoProgress)
+    let e = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(
@@ -198,7 +212,7 @@ fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
     c.intervals = intervals;
     let out = tempfile::tempdir().unwrap();
     let t = std::time::Instant::now();
-    let m = build_egotaskqa(out.path(), &c, 16, &NoProgress).unwrap();
+    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert!(t.elapsed() < std::time::Duration::from_secs(20));
     assert_eq!(m.samples, 0);
     assert_eq!(

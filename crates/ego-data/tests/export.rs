@@ -15,7 +15,7 @@ fn dataset(root: &std::path::Path) -> std::path::PathBuf {
         data("poses/frames"),
         data("poses/annotations.json"),
     );
-    build_poses(&dir, &c, &NoProgress).unwrap();
+    build_poses(&dir, &c, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     dir
 }
 

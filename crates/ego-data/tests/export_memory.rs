@@ -65,7 +65,7 @@ fn regression_a_balanced_export_streams_its_records() {
         data("poses/frames"),
         data("poses/annotations.json"),
     );
-    build_poses(&ds, &c, &NoProgress).unwrap();
+    build_poses(&ds, &c, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     let balance = Balance {
         turn_factor: 1000.0,
         nla_factor: 1000.0,

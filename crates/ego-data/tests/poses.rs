@@ -25,7 +25,7 @@ const INSTRUCTION: &str = "Turn left and walk to the red chair, then pick up the
 #[test]
 fn turn_then_forward_gives_the_exact_samples() {
     let out = tempfile::tempdir().unwrap();
-    let m = build_poses(out.path(), &config(), &NoProgress).unwrap();
+    let m = build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert!(m.complete);
     assert_eq!(m.samples, 3);
     let i = INSTRUCTION;
@@ -77,7 +77,12 @@ fn kitti_and_gravity_frames_read_the_same_motion() {
     c.trajectory = data("poses/turn_then_forward.kitti");
     c.frame = MotionFrame::Gravity;
     let out = tempfile::tempdir().unwrap();
-    assert_eq!(build_poses(out.path(), &c, &NoProgress).unwrap().samples, 3);
+    assert_eq!(
+        build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
+            .unwrap()
+            .samples,
+        3
+    );
 }
 
 #[test]
@@ -102,7 +107,7 @@ fn a_pose_line_with_seven_numbers_names_file_and_line() {
     let mut c = config();
     c.trajectory = data("poses/seven_numbers.tum");
     let out = tempfile::tempdir().unwrap();
-    let e = build_poses(out.path(), &c, &NoProgress)
+    let e = build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(e.contains("8 numbers") && e.contains("found 7"), "{e}");
@@ -119,7 +124,7 @@ fn a_missing_frame_names_the_pose_line() {
     let mut c = config();
     c.frames = frames.path().to_path_buf();
     let out = tempfile::tempdir().unwrap();
-    let e = build_poses(out.path(), &c, &NoProgress)
+    let e = build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     // pose 31 is on line 32 (after the comment line)
@@ -134,16 +139,16 @@ fn a_missing_frame_names_the_pose_line() {
 fn a_rerun_writes_the_same_bytes() {
     let a = tempfile::tempdir().unwrap();
     let b = tempfile::tempdir().unwrap();
-    build_poses(a.path(), &config(), &NoProgress).unwrap();
-    build_poses(b.path(), &config(), &NoProgress).unwrap();
+    build_poses(a.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    build_poses(b.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     let before = tree(a.path());
     assert_eq!(before, tree(b.path()));
-    build_poses(a.path(), &config(), &NoProgress).unwrap();
+    build_poses(a.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!(before, tree(a.path()));
     // other arguments into the same folder are refused
     let mut c = config();
     c.interval = 1.0;
-    let e = build_poses(a.path(), &c, &NoProgress)
+    let e = build_poses(a.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(e.contains("other arguments"), "{e}");
@@ -168,7 +173,7 @@ fn regression_extreme_timestamps_and_rates_end_or_are_refused() {
         let mut c = config();
         c.interval = interval;
         c.kitti_fps = fps;
-        let e = build_poses(out.path(), &c, &NoProgress)
+        let e = build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
             .unwrap_err()
             .to_string();
         assert!(e.contains(named) && e.contains("must be in ["), "{e}");
@@ -190,7 +195,7 @@ fn regression_a_corrupt_listed_shard_is_rebuilt_on_resume() {
     // A rerun trusted any listed shard whose file was there: one cut short or
     // changed passed as complete.
     let out = tempfile::tempdir().unwrap();
-    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     let good = tree(out.path());
     let shard = out.path().join("shard-00000.jsonl");
     let bytes = std::fs::read(&shard).unwrap();
@@ -207,7 +212,7 @@ fn regression_a_corrupt_listed_shard_is_rebuilt_on_resume() {
     ] {
         std::fs::write(&shard, corrupt).unwrap();
         let notes = Notes::default();
-        build_poses(out.path(), &config(), &notes).unwrap();
+        build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &notes).unwrap();
         assert_eq!(tree(out.path()), good, "rebuilt to the same bytes");
         let notes = notes.0.into_inner().unwrap();
         assert_eq!(notes.len(), 1, "{notes:?}");
@@ -220,10 +225,10 @@ fn regression_a_corrupt_listed_shard_is_rebuilt_on_resume() {
     }
     // a removed shard is rebuilt too, and an intact one is kept without a note
     std::fs::remove_file(&shard).unwrap();
-    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!(tree(out.path()), good);
     let notes = Notes::default();
-    build_poses(out.path(), &config(), &notes).unwrap();
+    build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &notes).unwrap();
     assert!(notes.0.into_inner().unwrap().is_empty());
 }
 
@@ -231,7 +236,7 @@ fn regression_a_corrupt_listed_shard_is_rebuilt_on_resume() {
 fn a_v1_manifest_resumes_by_rebuilding_its_shards() {
     // `egoacting-dataset/1` listed no checksums: its shards are rebuilt, not trusted.
     let out = tempfile::tempdir().unwrap();
-    build_poses(out.path(), &config(), &NoProgress).unwrap();
+    build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &NoProgress).unwrap();
     let good = tree(out.path());
     let manifest = std::str::from_utf8(&good["manifest.json"]).unwrap();
     assert!(manifest.contains("\"format\": \"egoacting-dataset/2\""));
@@ -248,7 +253,7 @@ fn a_v1_manifest_resumes_by_rebuilding_its_shards() {
     std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
     std::fs::write(out.path().join("shard-00000.jsonl"), b"{}\n").unwrap();
     let notes = Notes::default();
-    build_poses(out.path(), &config(), &notes).unwrap();
+    build_poses(out.path(), &config(), ego_data::Shard::WHOLE, &notes).unwrap();
     assert_eq!(
         tree(out.path()),
         good,
@@ -402,7 +407,7 @@ fn tracking_gaps_split_the_trajectory_and_no_interval_spans_one() {
     poses.push((20.0, 5.0, 0.0));
     let (dir, config) = recording(&poses);
     let out = dir.path().join("ds");
-    let m = build_poses(&out, &config, &NoProgress).unwrap();
+    let m = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!(m.skipped.get("tracking_gap"), Some(&3), "{:?}", m.skipped);
     // The lone first pose, and the last frame of each walking run, would be labelled
     // across a gap: left out.
@@ -617,7 +622,7 @@ fn a_real_recording_with_tracking_gaps_is_labelled_only_between_them() {
     let mut config = PosesConfig::new(traj, frames, data("poses/annotations.json"));
     config.frame = MotionFrame::Gravity;
     let out = dir.path().join("ds");
-    let m = build_poses(&out, &config, &NoProgress).unwrap();
+    let m = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
 
     // Gaps, counted here from the stamps: steps over a fifth of the 1.5 s interval.
     let gaps: Vec<usize> = (1..rows.len())
@@ -723,7 +728,7 @@ fn frames_at_their_own_rate_take_the_pose_at_their_time() {
     // Poses 0.05 s apart: every frame is within 0.025 s of one.
     config.max_time_diff = 0.03;
     let out = dir.path().join("ds");
-    let m = build_poses(&out, &config, &NoProgress).unwrap();
+    let m = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     // Frames with no pose within 0.03 s (in the tracking gaps and the shorter dropouts)
     // are left out and counted; counted here from the stamps.
     let unmatched = times
@@ -819,9 +824,14 @@ fn a_frame_list_with_no_pose_near_a_frame_names_it() {
         .unwrap();
     std::fs::write(dir.path().join("rgb.txt"), "0.05 a.png\n").unwrap();
     config.frames_list = Some(dir.path().join("rgb.txt"));
-    let e = build_poses(&dir.path().join("ds"), &config, &NoProgress)
-        .unwrap_err()
-        .to_string();
+    let e = build_poses(
+        &dir.path().join("ds"),
+        &config,
+        ego_data::Shard::WHOLE,
+        &NoProgress,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
         e.contains("a.png") && e.contains("nearest is at 0") && e.contains("rgb.txt:1"),
         "{e}"

@@ -27,7 +27,7 @@ fn dagger_labels_the_visited_states_with_the_oracle() {
     let out = tempfile::tempdir().unwrap();
     let mut c = config(1, PolicySpec::Random);
     c.agent.max_steps = 5;
-    let m = build_sim(out.path(), &c, 16, &NoProgress).unwrap();
+    let m = build_sim(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!((m.source.as_str(), m.samples), ("dagger", 5));
     let samples = shard_json(out.path());
     let mut differ = 0;
@@ -68,14 +68,15 @@ impl Progress for KillAt {
 fn resume_after_a_kill_midway_ends_identical() {
     let c = config(3, PolicySpec::Oracle);
     let fresh = tempfile::tempdir().unwrap();
-    build_sim(fresh.path(), &c, 1, &NoProgress).unwrap();
+    build_sim(fresh.path(), &c, 1, ego_data::Shard::WHOLE, &NoProgress).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
     let kill = Arc::new(KillAt(2, AtomicUsize::new(0)));
     let k = kill.clone();
     let path = dir.path().to_path_buf();
     let c2 = c.clone();
-    let r = std::thread::spawn(move || build_sim(&path, &c2, 1, &*k)).join();
+    let r =
+        std::thread::spawn(move || build_sim(&path, &c2, 1, ego_data::Shard::WHOLE, &*k)).join();
     assert!(r.is_err(), "the build was killed");
     // one shard whole and listed, the next not written; the manifest says incomplete
     let m = Manifest::read(dir.path()).unwrap();
@@ -101,7 +102,7 @@ fn resume_after_a_kill_midway_ends_identical() {
         b"{\"half",
     )
     .unwrap();
-    build_sim(dir.path(), &c, 1, &NoProgress).unwrap();
+    build_sim(dir.path(), &c, 1, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!(tree(dir.path()), tree(fresh.path()));
     assert!(Manifest::read(dir.path()).unwrap().complete);
 }

@@ -22,7 +22,14 @@ fn img(f: usize, h: u32) -> String {
 #[test]
 fn pairs_merge_with_seeded_perturbations_and_a_final_stop() {
     let out = tempfile::tempdir().unwrap();
-    let m = build_vlnce(out.path(), &config(), 64, &NoProgress).unwrap();
+    let m = build_vlnce(
+        out.path(),
+        &config(),
+        64,
+        ego_data::Shard::WHOLE,
+        &NoProgress,
+    )
+    .unwrap();
     // actions 1 1 | 2 1 | 3 2 (cancels) | 1 1 | 3 || 0
     assert_eq!(m.skipped.get("cancelled_pair"), Some(&1));
     let samples = shard_json(out.path());
@@ -69,7 +76,7 @@ fn pairs_merge_with_seeded_perturbations_and_a_final_stop() {
     let mut c = config();
     c.seed = 1;
     let other = tempfile::tempdir().unwrap();
-    build_vlnce(other.path(), &c, 64, &NoProgress).unwrap();
+    build_vlnce(other.path(), &c, 64, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_ne!(shard_json(other.path())[0]["target"], samples[0]["target"]);
 }
 
@@ -85,7 +92,7 @@ fn too_few_frames_name_the_episode_folder() {
     let mut c = config();
     c.frames = frames.path().to_path_buf();
     let out = tempfile::tempdir().unwrap();
-    let e = build_vlnce(out.path(), &c, 64, &NoProgress)
+    let e = build_vlnce(out.path(), &c, 64, ego_data::Shard::WHOLE, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(

@@ -36,5 +36,6 @@ pub use self::runner::{
     BenchConfig, EpisodeResult, generate, jobs, parse_suites, run_all, run_episode,
     run_episode_with, run_shard, write_steps,
 };
-pub use self::shard::{MAX_SHARDS, SHARD_VERSION, Shard, ShardManifest, ShardResult, merge_shards};
+pub use self::shard::{SHARD_VERSION, ShardManifest, ShardResult, merge_shards};
 pub use self::ssim::{luminance, ssim, ssim_rgb};
+pub use ego_shard::{MAX_SHARDS, Shard, ShardError};

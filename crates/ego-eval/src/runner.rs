@@ -13,8 +13,8 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::metrics::EpisodeOutcome;
-use crate::shard::Shard;
 use crate::ssim::ssim_rgb;
+use ego_shard::Shard;
 
 /// What to run.
 #[derive(Debug, Clone)]

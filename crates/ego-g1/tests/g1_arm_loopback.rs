@@ -13,11 +13,10 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use common::{Peer, dds_isolated, have_python};
-use ego_g1::{ActionChunk, ArmConfig, ArmHand, DdsNetwork, G1ArmHand};
+use common::{Peer, chunk, dds_isolated, have_python};
+use ego_g1::{ArmConfig, ArmHand, DdsNetwork, G1ArmHand};
 use ego_runtime::SystemClock;
 use serde_json::Value;
 
@@ -44,21 +43,6 @@ fn arms(domain: u16, config: ArmConfig) -> G1ArmHand {
     let arms = G1ArmHand::new(&participant, config, Arc::new(SystemClock::new())).unwrap();
     arms.wait_for_state(15.0).unwrap();
     arms
-}
-
-/// 16 rows going linearly from `from` to `to` for each of the four keys.
-fn chunk(from: &[Vec<f64>], to: &[Vec<f64>]) -> ActionChunk {
-    let keys = ["left_arm", "right_arm", "left_hand", "right_hand"];
-    let mut parts = BTreeMap::new();
-    for (k, key) in keys.iter().enumerate() {
-        let mut values = Vec::new();
-        for r in 1..=16 {
-            let f = f64::from(r) / 16.0;
-            values.extend(from[k].iter().zip(&to[k]).map(|(a, b)| a + (b - a) * f));
-        }
-        parts.insert(format!("action.{key}"), (16, 7, values));
-    }
-    ActionChunk { parts }
 }
 
 fn goal() -> Vec<Vec<f64>> {

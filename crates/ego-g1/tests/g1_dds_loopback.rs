@@ -14,12 +14,12 @@ mod common;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::{Peer, dds_isolated, have_python};
+use common::{Peer, ci_body, dds_isolated, have_python};
 use ego_g1::{
-    BodyConfig, DdsNetwork, DdsRpc, G1Body, Loco, LowStatePosture, NoHead, Rpc, Speaker,
-    VoiceService, arm_action, call_ok, g1_executor_config,
+    DdsNetwork, DdsRpc, G1Body, Loco, LowStatePosture, Rpc, Speaker, VoiceService, arm_action,
+    call_ok, g1_executor_config,
 };
-use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause, SystemClock};
+use ego_runtime::{Body, Drive, Executor, Segment, SkillOutcome, Skills, StopCause};
 use serde_json::json;
 
 /// Joins `domain` and waits until a GetFsmId is answered (discovery done).
@@ -53,17 +53,7 @@ fn standin(domain: u16, extra: &[&str]) -> Option<Peer> {
 }
 
 fn body(rpc: Arc<DdsRpc>) -> G1Body {
-    G1Body::new(
-        rpc,
-        Arc::new(SystemClock::new()),
-        Box::new(NoHead),
-        // Generous for a loaded 2-core CI machine; the robot default is 0.25 s.
-        BodyConfig {
-            rpc_timeout_s: 1.0,
-            ..BodyConfig::default()
-        },
-    )
-    .unwrap()
+    ci_body(rpc)
 }
 
 struct NoSkills;

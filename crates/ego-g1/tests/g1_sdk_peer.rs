@@ -13,14 +13,13 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use common::{Peer, dds_isolated, have_python};
+use common::{Peer, chunk, ci_body, dds_isolated, have_python};
 use ego_g1::{
-    ActionChunk, ArmConfig, ArmHand, BodyConfig, DdsNetwork, DdsRpc, G1ArmHand, G1Body, Loco,
-    LowStatePosture, NoHead, Rpc, Speaker, VoiceService, arm_action, call_ok,
+    ArmConfig, ArmHand, DdsNetwork, DdsRpc, G1ArmHand, Loco, LowStatePosture, Rpc, Speaker,
+    VoiceService, arm_action, call_ok,
 };
 use ego_runtime::{Body, Segment, StopCause, SystemClock};
 use serde_json::{Value, json};
@@ -70,18 +69,8 @@ fn walking_presets_and_speech_reach_the_sdks_services_in_the_sdks_own_form() {
             "SDK peer not discovered"
         );
     }
-    let mut body = G1Body::new(
-        Arc::clone(&rpc) as Arc<dyn Rpc>,
-        Arc::new(SystemClock::new()),
-        Box::new(NoHead),
-        BodyConfig {
-            // Generous for a loaded 2-core CI machine; the robot default is 0.25 s.
-            rpc_timeout_s: 1.0,
-            ..BodyConfig::default()
-        },
-    )
-    .unwrap()
-    .with_posture(Box::new(LowStatePosture::new(&participant).unwrap()));
+    let mut body = ci_body(Arc::clone(&rpc) as Arc<dyn Rpc>)
+        .with_posture(Box::new(LowStatePosture::new(&participant).unwrap()));
     let tilt = body.wait_for_posture(10.0).unwrap().unwrap();
     assert!(
         tilt.deg < 0.01,
@@ -119,21 +108,6 @@ fn walking_presets_and_speech_reach_the_sdks_services_in_the_sdks_own_form() {
     assert_eq!(preset[0]["extra"], json!(["action_id"]));
     assert_eq!(preset[0]["parameter"]["data"], 26);
     assert_eq!(api(1001).next().unwrap()["parameter"]["text"], "hello");
-}
-
-/// 16 rows from `from` to `to` for each of the four keys GR00T's G1 data config writes.
-fn chunk(from: &[Vec<f64>], to: &[Vec<f64>]) -> ActionChunk {
-    let keys = ["left_arm", "right_arm", "left_hand", "right_hand"];
-    let mut parts = BTreeMap::new();
-    for (k, key) in keys.iter().enumerate() {
-        let mut values = Vec::new();
-        for r in 1..=16 {
-            let f = f64::from(r) / 16.0;
-            values.extend(from[k].iter().zip(&to[k]).map(|(a, b)| a + (b - a) * f));
-        }
-        parts.insert(format!("action.{key}"), (16, 7, values));
-    }
-    ActionChunk { parts }
 }
 
 #[test]

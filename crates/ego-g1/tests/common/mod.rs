@@ -127,3 +127,34 @@ impl Drop for Peer {
         let _ = self.child.wait();
     }
 }
+
+/// 16 rows going linearly from `from` to `to` for each of the four keys GR00T's G1
+/// data config writes (left/right arm, left/right hand).
+pub fn chunk(from: &[Vec<f64>], to: &[Vec<f64>]) -> ego_g1::ActionChunk {
+    let keys = ["left_arm", "right_arm", "left_hand", "right_hand"];
+    let mut parts = std::collections::BTreeMap::new();
+    for (k, key) in keys.iter().enumerate() {
+        let mut values = Vec::new();
+        for r in 1..=16 {
+            let f = f64::from(r) / 16.0;
+            values.extend(from[k].iter().zip(&to[k]).map(|(a, b)| a + (b - a) * f));
+        }
+        parts.insert(format!("action.{key}"), (16, 7, values));
+    }
+    ego_g1::ActionChunk { parts }
+}
+
+/// A disarmed body on `rpc` with a reply timeout generous for a loaded 2-core CI
+/// machine (the robot default is 0.25 s).
+pub fn ci_body(rpc: std::sync::Arc<dyn ego_g1::Rpc>) -> ego_g1::G1Body {
+    ego_g1::G1Body::new(
+        rpc,
+        std::sync::Arc::new(ego_runtime::SystemClock::new()),
+        Box::new(ego_g1::NoHead),
+        ego_g1::BodyConfig {
+            rpc_timeout_s: 1.0,
+            ..ego_g1::BodyConfig::default()
+        },
+    )
+    .unwrap()
+}

@@ -30,6 +30,8 @@ pub struct Args {
     /// Video-persons per JSONL shard.
     #[arg(long, default_value_t = 16)]
     shard_size: usize,
+    #[command(flatten)]
+    part: super::PartArgs,
 }
 
 impl Args {
@@ -37,7 +39,8 @@ impl Args {
         let mut config = EgoTaskQaConfig::new(self.intervals, self.frames, self.poses);
         config.seed = self.seed;
         let bar = Bar::new();
-        let manifest = build_egotaskqa(&self.out, &config, self.shard_size, &bar);
+        let manifest =
+            build_egotaskqa(&self.out, &config, self.shard_size, self.part.part()?, &bar);
         bar.finish();
         report(&self.out, &manifest?);
         Ok(())

@@ -26,6 +26,41 @@ pub enum Args {
     Vlnce(vlnce::Args),
     /// Export a dataset folder for LLaMA-Factory, ms-swift or Qwen-VL finetuning.
     Export(export::Args),
+    /// Join the part folders of a build split over machines (`--shard I/N`) into the
+    /// folder one job would have written, byte for byte (manifest included).
+    Merge(MergeArgs),
+}
+
+/// `data merge DIR... --out DIR`.
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The part folders, all N of them.
+    #[arg(required = true, value_name = "DIR")]
+    dirs: Vec<std::path::PathBuf>,
+    /// The merged dataset folder (new).
+    #[arg(long, value_name = "DIR")]
+    out: std::path::PathBuf,
+}
+
+/// `--shard`, shared by the builders.
+#[derive(clap::Args, Debug)]
+pub struct PartArgs {
+    /// Build only part I of N (from 0): the shard files whose number is I modulo N, into
+    /// a complete folder of its own; `data merge` joins the N folders. `auto`: the part a
+    /// Slurm job array (`SLURM_ARRAY_TASK_ID` of `SLURM_ARRAY_TASK_COUNT`) or a Kubernetes
+    /// Indexed Job (`JOB_COMPLETION_INDEX` of `EGO_SHARDS`) names.
+    #[arg(long, value_name = "I/N|auto")]
+    shard: Option<String>,
+}
+
+impl PartArgs {
+    /// The part to build (the whole build without `--shard`).
+    pub fn part(&self) -> anyhow::Result<ego_data::Shard> {
+        Ok(match &self.shard {
+            Some(s) => s.parse()?,
+            None => ego_data::Shard::WHOLE,
+        })
+    }
 }
 
 impl Args {
@@ -37,6 +72,11 @@ impl Args {
             Args::Egotaskqa(a) => a.run(),
             Args::Vlnce(a) => a.run(),
             Args::Export(a) => a.run(),
+            Args::Merge(a) => {
+                let m = ego_data::merge_parts(&a.dirs, &a.out)?;
+                report(&a.out, &m);
+                Ok(())
+            }
         }
     }
 }

@@ -54,6 +54,8 @@ pub struct Args {
     /// across one is labelled, and the gaps are counted in the summary.
     #[arg(long, value_parser = in_range(0.001, 3600.0))]
     max_gap: Option<f64>,
+    #[command(flatten)]
+    part: super::PartArgs,
 }
 
 impl Args {
@@ -70,7 +72,7 @@ impl Args {
         config.kitti_fps = self.kitti_fps;
         config.max_gap = self.max_gap;
         let bar = Bar::new();
-        let manifest = build_poses(&self.out, &config, &bar);
+        let manifest = build_poses(&self.out, &config, self.part.part()?, &bar);
         bar.finish();
         report(&self.out, &manifest?);
         Ok(())

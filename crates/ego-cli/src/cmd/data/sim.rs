@@ -28,6 +28,8 @@ pub struct SimArgs {
     shard_size: usize,
     #[command(flatten)]
     agent: AgentArgs,
+    #[command(flatten)]
+    part: super::PartArgs,
 }
 
 /// Runs any policy and labels every visited state with the oracle's action.
@@ -50,7 +52,7 @@ fn run(args: &SimArgs, policy: ego_sim::PolicySpec, decide_timeout: f64) -> anyh
         noise: args.agent.noise()?,
     };
     let bar = Bar::new();
-    let manifest = build_sim(&args.out, &config, args.shard_size, &bar);
+    let manifest = build_sim(&args.out, &config, args.shard_size, args.part.part()?, &bar);
     bar.finish();
     report(&args.out, &manifest?);
     Ok(())

@@ -28,6 +28,8 @@ pub struct Args {
     /// Episodes per JSONL shard.
     #[arg(long, default_value_t = 64)]
     shard_size: usize,
+    #[command(flatten)]
+    part: super::PartArgs,
 }
 
 impl Args {
@@ -35,7 +37,7 @@ impl Args {
         let mut config = VlnceConfig::new(self.episodes, self.gt, self.frames);
         config.seed = self.seed;
         let bar = Bar::new();
-        let manifest = build_vlnce(&self.out, &config, self.shard_size, &bar);
+        let manifest = build_vlnce(&self.out, &config, self.shard_size, self.part.part()?, &bar);
         bar.finish();
         report(&self.out, &manifest?);
         Ok(())
