@@ -12,6 +12,9 @@
 
 use std::time::Instant;
 
+// The library carries the link to the system OpenBLAS (its build script).
+#[cfg(feature = "openblas")]
+use ego_qwen3vl as _;
 #[cfg(feature = "openblas")]
 use rayon::prelude::*;
 
