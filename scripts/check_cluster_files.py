@@ -39,6 +39,11 @@ def main():
         got = run(["bash", str(DEPLOY / "slurm/bench-merge.sbatch")], {**env, "EGO_SHARDS": "3"})
         want = "bench merge /out/shard-0 /out/shard-1 /out/shard-2 --out /out/merged".split()
         assert got == want, got
+        data = {**env, "EGO_COMMAND": "data sim", "EGO_BENCH_ARGS": "--episodes 40", "EGO_SHARDS": "2"}
+        got = run(["bash", str(DEPLOY / "slurm/bench-shard.sbatch")], data)
+        assert got == "data sim --episodes 40 --shard auto --out /out/shard-2".split(), got
+        got = run(["bash", str(DEPLOY / "slurm/bench-merge.sbatch")], data)
+        assert got == "data merge /out/shard-0 /out/shard-1 --out /out/merged".split(), got
 
         jobs = {}
         for path in sorted((DEPLOY / "k8s").glob("*.yaml")):
