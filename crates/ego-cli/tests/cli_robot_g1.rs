@@ -505,13 +505,14 @@ fn a_robot_that_tips_over_mid_walk_is_stopped_and_disarmed() {
         return;
     }
     let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-tilt-{}", std::process::id()));
-    // Its IMU leans 2° for the first 4 s of the stand-in, then 40°; the walk takes longer.
+    // Its IMU leans 2° for the first 7 s of the stand-in (discovery on a loaded machine
+    // takes a few), then 40°; the three walks take about 24 s.
     let out = robot_episode(
         &dir,
         "37",
-        "Move forward 2.00 meters\nMove forward 2.00 meters\n",
-        &["--max-steps", "2"],
-        &["--tip-over-after", "4"],
+        "Move forward 2.00 meters\nMove forward 2.00 meters\nMove forward 2.00 meters\n",
+        &["--max-steps", "3"],
+        &["--tip-over-after", "7"],
         true,
     );
     let (stdout, stderr) = (

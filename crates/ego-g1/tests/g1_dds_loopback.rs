@@ -269,8 +269,9 @@ fn the_loco_service_name_is_found_by_probing() {
 
 #[test]
 fn a_body_that_tips_over_stops_and_disarms_from_its_lowstate_imu() {
-    // The stand-in's IMU leans 2° for its first 4 s, then 40°.
-    let Some(peer) = standin(36, &["--services", "sport", "--tip-over-after", "4"]) else {
+    // The stand-in's IMU leans 2° for its first 7 s (discovery on a loaded machine takes
+    // a few), then 40°.
+    let Some(peer) = standin(36, &["--services", "sport", "--tip-over-after", "7"]) else {
         return;
     };
     let mut network = DdsNetwork::domain(36);
