@@ -427,6 +427,13 @@ fn merges_of_missing_or_foreign_shards_are_refused_by_name() {
     );
     let e = merge(&[&a, &c], "m3");
     assert!(e.contains("shard 0 of 2 is both"), "{e}");
+    // A hand-edited shard count is bounded where shard.json is read.
+    let j = std::fs::read_to_string(c.join("shard.json")).unwrap();
+    let huge = j.replace("\"of\": 2", "\"of\": 18446744073709551615");
+    assert_ne!(j, huge);
+    std::fs::write(c.join("shard.json"), huge).unwrap();
+    let e = merge(&[&c], "m4");
+    assert!(e.contains("a shard count of 18446744073709551615"), "{e}");
     let o = egoactor(&["bench", "--shard", "2/2", "--policy", "stop", "--out", "x"]);
     assert!(!o.status.success());
     assert!(

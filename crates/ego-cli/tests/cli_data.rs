@@ -126,6 +126,16 @@ fn two_parts_merged_equal_one_sim_build_byte_for_byte() {
     assert!(e.contains("part 0 of 2 is both"), "{e}");
     let e = refused(&[&parts[0], &whole], "m-foreign");
     assert!(e.contains("is not a part of the build"), "{e}");
+    // A hand-edited part count is bounded where the manifest is read.
+    let m = std::fs::read_to_string(parts[1].join("manifest.json")).unwrap();
+    let huge = m.replace("\"of\": 2", "\"of\": 18446744073709551615");
+    assert_ne!(m, huge);
+    std::fs::write(parts[1].join("manifest.json"), huge).unwrap();
+    let e = refused(&[&parts[0], &parts[1]], "m-huge");
+    assert!(
+        e.contains("part: a shard count of 18446744073709551615"),
+        "{e}"
+    );
     for d in parts.iter().chain([&whole, &merged]) {
         let _ = std::fs::remove_dir_all(d);
     }

@@ -138,6 +138,12 @@ impl Manifest {
                 ),
             ));
         }
+        // The part's counts bound the loops of a merge: a file's `of` is untrusted.
+        if let Some(p) = m.part
+            && let Err(e) = ego_shard::Shard::new(p.index, p.of)
+        {
+            return Err(Error::input(path, format!("part: {e}")));
+        }
         if m.format == DATASET_FORMAT
             && let Some((i, s)) =
                 (m.shards.iter().enumerate()).find(|(_, s)| s.bytes.is_none() || s.sha256.is_none())
@@ -169,22 +175,17 @@ impl Manifest {
     /// folder). The format is left out: both readable formats hold the same
     /// shards, a `/1` one without their checksums.
     pub(crate) fn same_build(&self, other: &Manifest) -> bool {
+        self.same_build_but_part(other) && self.part == other.part
+    }
+
+    /// [`Manifest::same_build`] apart from the part: two parts of one build.
+    pub(crate) fn same_build_but_part(&self, other: &Manifest) -> bool {
         self.source == other.source
             && self.params == other.params
             && self.seed == other.seed
             && self.images == other.images
             && self.shard_size == other.shard_size
             && self.units == other.units
-            && self.part == other.part
-    }
-
-    /// [`Manifest::same_build`] apart from the part: two parts of one build.
-    pub(crate) fn same_build_but_part(&self, other: &Manifest) -> bool {
-        Manifest {
-            part: other.part,
-            ..self.clone()
-        }
-        .same_build(other)
     }
 
     /// Recomputes the totals from the shards.

@@ -112,6 +112,9 @@ impl ShardManifest {
                 m.version
             )));
         }
+        // The counts bound every loop of a merge: a file's `of` is untrusted.
+        Shard::new(m.shard, m.of)
+            .map_err(|e| shard_err(format!("{}: shard.json: {e}", dir.display())))?;
         Ok(m)
     }
 
