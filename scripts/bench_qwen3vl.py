@@ -231,7 +231,10 @@ def machine(exe):
             return "?"
     import transformers
     return {
-        "cpu": field("model name"), "cores": os.cpu_count(), "kernel": os.uname().release,
+        # A hypervisor may shorten the model name ("AMD EPYC"): family/model/stepping say which.
+        "cpu": field("model name"), "vendor": field("vendor_id"),
+        "family_model_stepping": "/".join(field(f) for f in ("cpu family", "model\t", "stepping")),
+        "cores": os.cpu_count(), "kernel": os.uname().release,
         "flags": [f for f in ("avx2", "fma", "avx512f", "avx512bw", "avx512_bf16", "amx_tile", "amx_bf16")
                   if f in flags],
         "transparent_hugepage": Path("/sys/kernel/mm/transparent_hugepage/enabled").read_text().strip(),

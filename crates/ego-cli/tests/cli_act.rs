@@ -182,3 +182,31 @@ fn bad_input_exits_1_before_sending() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("http://"), "{}", text(&o.stderr));
 }
+
+#[test]
+fn regression_options_out_of_range_are_usage_errors_not_panics() {
+    // `--timeout 1e19` became a Duration that overflowed `Instant + Duration`: a panic.
+    let s = sample("ranges");
+    for (option, value) in [
+        ("--timeout", "1e19"),
+        ("--timeout", "0"),
+        ("--timeout", "NaN"),
+        ("--connect-timeout", "1e19"),
+        ("--temperature", "3"),
+        ("--retries", "1000000"),
+        ("--max-tokens", "0"),
+    ] {
+        let o = act(&s, "http://127.0.0.1:9/v1", &[option, value]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{option} {value}: {}",
+            text(&o.stderr)
+        );
+        let e = text(&o.stderr);
+        assert!(
+            e.contains(option) && !e.contains("panicked"),
+            "{option} {value}: {e}"
+        );
+    }
+}

@@ -273,6 +273,37 @@ fn refused_requests_name_their_limit() {
 }
 
 #[test]
+fn regression_chat_images_decode_within_the_requests_share() {
+    // Chat images were decoded up to 40 MP each whatever the limits: 32 flat 40 MP
+    // PNGs (a few hundred kilobytes) became 3.8 GB before the queue took the request.
+    // (The processor brings every image to at least 256x256, so the limit is above.)
+    let server = Server::start(&["--max-images", "2", "--max-image-pixels", "70000"]);
+    let (status, _, answer) = server.post(&with_images(&[
+        png_data_url(300, 250),
+        png_data_url(300, 250),
+    ]));
+    assert_eq!(status, 400, "{answer}");
+    assert!(
+        answer.contains("may decode each to 70000 pixels")
+            && answer.contains("--max-images x --max-image-pixels"),
+        "{answer}"
+    );
+    // Alone, the same image has the whole budget (140,000 pixels) to decode in; its
+    // resize to 288x256 is then over --max-image-pixels, as before.
+    let (status, _, answer) = server.post(&with_images(&[png_data_url(300, 250)]));
+    assert_eq!(status, 400, "{answer}");
+    assert!(
+        answer.contains("after the processor's resize") && !answer.contains("may decode"),
+        "{answer}"
+    );
+    let (status, _, answer) = server.post(&with_images(&[
+        png_data_url(256, 256),
+        png_data_url(256, 256),
+    ]));
+    assert_eq!(status, 200, "two images within their share: {answer}");
+}
+
+#[test]
 fn the_largest_admitted_image_runs_within_the_stated_peak() {
     let server = Server::start(&[]);
     let before = server.peak_rss();

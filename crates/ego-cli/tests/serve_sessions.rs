@@ -312,6 +312,44 @@ fn bad_steps_are_refused_and_leave_the_session_as_it_was() {
 }
 
 #[test]
+fn regression_frames_recorded_without_a_decision_are_compacted() {
+    // Only a decided step freed old frames: a session fed through `/frames` kept
+    // every full frame, up to --max-session-frames of them.
+    let server = Server::start(&[]);
+    let id = open(&server, "Find the kitchen");
+    for k in 0..30 {
+        let (status, v) = http(
+            &server,
+            "POST",
+            &format!("/v1/egoacting/sessions/{id}/frames"),
+            &frame_headers(
+                "image/png",
+                Some(&format!("{}", f64::from(k) * 0.5)),
+                (k > 0).then_some("Move forward 0.10 meters"),
+            ),
+            &frame_png(k),
+        );
+        assert_eq!(status, 204, "frame {k}: {v}");
+    }
+    let (_, recorded) = state(&server, &id);
+    assert_eq!(recorded["frames"], 30, "{recorded}");
+    assert_eq!(
+        recorded["frames_with_pixels"], 3,
+        "the recent window only: {recorded}"
+    );
+    // The compacted frames still make the same decision as ever: one step decides.
+    let (status, v) = step(
+        &server,
+        &id,
+        &frame_png(30),
+        15.0,
+        Some("Move forward 0.10 meters"),
+    );
+    assert_eq!(status, 200, "{v}");
+    assert_eq!(v["frame"], 30);
+}
+
+#[test]
 fn a_step_racing_another_on_one_session_gets_409() {
     let server = Server::start(&[]);
     let id = open(&server, "Find the kitchen");

@@ -191,7 +191,12 @@ impl Prompt {
                 return Some(Segment::Image(i));
             }
             // text up to the next marker (a marker can only come from us: user text is cleaned)
-            let cut = rest[1..].find(MARK_OPEN).map_or(rest.len(), |p| p + 1);
+            // (past the first character, whatever its width: `rest[1..]` split a
+            // multi-byte one)
+            let first = rest.chars().next().map_or(1, char::len_utf8);
+            let cut = rest[first..]
+                .find(MARK_OPEN)
+                .map_or(rest.len(), |p| p + first);
             let (text, tail) = rest.split_at(cut);
             rest = tail;
             Some(Segment::Text(text))
@@ -324,6 +329,19 @@ mod tests {
         let text = Prompt::default().render_text(&s).unwrap();
         assert_eq!(text.matches(IMAGE_PLACEHOLDER).count(), 1);
         assert!(text.contains("go 0 there"));
+    }
+
+    #[test]
+    fn regression_text_that_starts_with_a_wide_character_renders() {
+        // A text segment was cut at byte 1: an instruction or a template starting with
+        // `Ö`, or Chinese text right after an image, panicked.
+        let mut s = sample(1, 1);
+        s.instruction = "Ölfass holen".into();
+        let p = Prompt::from_template("{{ instruction }}{% for h in history %}{{ h.image }}找到厨房{% endfor %}{% for r in recent %}{{ r.image }}{% endfor %}").unwrap();
+        assert_eq!(
+            p.render_text(&s).unwrap(),
+            "Ölfass holen<image>找到厨房<image>"
+        );
     }
 
     #[test]

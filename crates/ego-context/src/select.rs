@@ -35,9 +35,12 @@ pub fn select_frames(n: usize) -> Selection {
     let history = if m <= HISTORY_LEN {
         (0..m).collect()
     } else {
-        let span = HISTORY_LEN - 1;
-        (0..HISTORY_LEN)
-            .map(|k| (2 * k * (m - 1) + span) / (2 * span))
+        // In u128: `2k(m−1)` overflows usize for m past 2^60 (`sample-indices
+        // --frames` takes any count); the quotient is below m, so it fits again.
+        let span = (HISTORY_LEN - 1) as u128;
+        let last = (m - 1) as u128;
+        (0..HISTORY_LEN as u128)
+            .map(|k| ((2 * k * last + span) / (2 * span)) as usize)
             .collect()
     };
     Selection {
@@ -53,6 +56,18 @@ mod tests {
     fn sel(n: usize) -> (Vec<usize>, Vec<usize>) {
         let s = select_frames(n);
         (s.history, s.recent)
+    }
+
+    #[test]
+    fn regression_the_largest_counts_select_in_order() {
+        // 2k(m-1) overflowed: a panic in debug builds, unsorted indices in release.
+        for n in [1 << 60, usize::MAX / 9, usize::MAX] {
+            let (history, recent) = sel(n);
+            let m = n - 3;
+            assert_eq!((history[0], history[9]), (0, m - 1), "{n}");
+            assert!(history.windows(2).all(|w| w[0] < w[1]), "{n}: {history:?}");
+            assert_eq!(recent, [m, m + 1, m + 2]);
+        }
     }
 
     #[test]

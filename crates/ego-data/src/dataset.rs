@@ -73,6 +73,8 @@ pub struct UnitContext<'a> {
     unit: &'a str,
     options: &'a ImageOptions,
     written: HashMap<(String, u32), PathBuf>,
+    /// The source file behind each key given to [`UnitContext::file_image`].
+    file_keys: HashMap<String, PathBuf>,
     samples: Vec<Sample>,
     skipped: BTreeMap<String, u64>,
 }
@@ -108,11 +110,29 @@ impl UnitContext<'_> {
 
     /// The dataset path of an image file brought to `height` (read, resized
     /// and re-encoded once per height).
+    /// A key already given to another file (two frames `0001.jpg` and `0001.png`, or
+    /// `left/0001.png` and `right/0001.png`, both keyed by their stem) gets the
+    /// first free `key~N`, N from 2: each file keeps its own image.
     pub fn file_image(&mut self, key: &str, file: &Path, height: u32) -> Result<ImageRef> {
+        let key = self.key_of_file(key, file);
         let options = self.options.clone();
-        self.image(key, height, || {
+        self.image(&key, height, || {
             Ok(ImageRef::Path(file.to_path_buf()).prepare(height, None, &options, "frame")?)
         })
+    }
+
+    /// `key`, or its first free `key~N` if another file holds it.
+    fn key_of_file(&mut self, key: &str, file: &Path) -> String {
+        let mut candidate = key.to_string();
+        for n in 2_u64.. {
+            match self.file_keys.get(&candidate) {
+                Some(held) if held == file => return candidate,
+                Some(_) => candidate = format!("{key}~{n}"),
+                None => break,
+            }
+        }
+        self.file_keys.insert(candidate.clone(), file.to_path_buf());
+        candidate
     }
 
     /// Adds a sample (its target must be set and non-empty).
@@ -196,7 +216,9 @@ pub fn build<U: Sync>(
         }
         manifest.shards = trusted_shards(dir, old, progress);
     }
+    let ids = distinct_unit_ids(units);
     let chunks: Vec<&[(String, U)]> = units.chunks(spec.shard_size).collect();
+    let id_chunks: Vec<&[String]> = ids.chunks(spec.shard_size).collect();
     let done: std::collections::HashSet<String> =
         manifest.shards.iter().map(|s| s.file.clone()).collect();
     let mine = |i: usize| spec.part.takes(i);
@@ -210,14 +232,15 @@ pub fn build<U: Sync>(
         if !mine(i) || done.contains(&file) {
             continue;
         }
-        let outputs: Vec<UnitOutput> = chunk
-            .par_iter()
-            .map(|(id, input)| {
+        let outputs: Vec<UnitOutput> = (chunk.par_iter())
+            .zip(id_chunks[i].par_iter())
+            .map(|((_, input), id)| {
                 let mut cx = UnitContext {
                     dir,
                     unit: id,
                     options: &spec.images,
                     written: HashMap::new(),
+                    file_keys: HashMap::new(),
                     samples: Vec::new(),
                     skipped: BTreeMap::new(),
                 };
@@ -231,7 +254,7 @@ pub fn build<U: Sync>(
             file: file.clone(),
             bytes: None,
             sha256: None,
-            units: chunk.iter().map(|(id, _)| id.clone()).collect(),
+            units: id_chunks[i].to_vec(),
             samples: 0,
             counts: BTreeMap::new(),
             samples_with: BTreeMap::new(),
@@ -263,6 +286,31 @@ pub fn build<U: Sync>(
     manifest.total();
     write_atomic(&manifest_path, manifest.to_json().as_bytes())?;
     Ok(manifest)
+}
+
+/// The units' ids, each distinct: a later unit whose id an earlier one holds (two
+/// EgoTaskQA videos `1.2` and `1_2` both become `1_2-P1`) gets the first `ID-N`, N
+/// from 2, that no unit has. Without it both wrote `images/ID/`, and the samples of
+/// one showed the frames of the other.
+fn distinct_unit_ids<U>(units: &[(String, U)]) -> Vec<String> {
+    let given: std::collections::HashSet<&str> = units.iter().map(|(id, _)| id.as_str()).collect();
+    let mut used = std::collections::HashSet::new();
+    (units.iter())
+        .map(|(id, _)| {
+            let mut name = id.clone();
+            // at most one try per unit before a free one
+            let mut n = 2_u64;
+            while used.contains(&name) || (name != *id && given.contains(name.as_str())) {
+                name = format!("{id}-{n}");
+                n += 1;
+            }
+            if name != *id {
+                tracing::warn!("two units are named {id:?}: the later one is {name:?}");
+            }
+            used.insert(name.clone());
+            name
+        })
+        .collect()
 }
 
 /// The shards of an earlier run's manifest that can be kept: those whose file
@@ -351,7 +399,7 @@ pub fn merge_parts(dirs: &[PathBuf], out: &Path) -> Result<Manifest> {
         let part = m.part.unwrap_or(Part { index: 0, of: 1 });
         if !m.same_build_but_part(reference) || part.of != of {
             return Err(refuse(format!(
-                "{} is not a part of the build in {} (another source, arguments, seed, shard                  size or part count)",
+                "{} is not a part of the build in {} (another source, arguments, seed, shard size or part count)",
                 dir.display(),
                 first.display()
             )));

@@ -138,7 +138,12 @@ fn read_json_limited<T: serde::de::DeserializeOwned>(path: &Path, limit: u64) ->
     })
 }
 
-/// The image files of a folder (jpg, jpeg, png), in file-name order.
+/// The image files of a folder (jpg, jpeg, png), in name order: by value where
+/// every name is a number (`2.png` before `10.png`, time stamps such as
+/// `1305031102.2.png` before `1305031102.25.png`), else in natural order (digit runs
+/// by value: `frame2.jpg` before `frame10.jpg`). Names the same by either rule
+/// (`01.png`, `1.png`) go by their bytes. Plain byte order put `10.jpg` before
+/// `2.jpg`, and so the wrong image beside each pose or step.
 pub(crate) fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut out = Vec::new();
@@ -151,8 +156,26 @@ pub(crate) fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
             out.push(path);
         }
     }
-    out.sort();
+    sort_by_name(&mut out);
     Ok(out)
+}
+
+/// Sorts as [`list_images`] lists.
+fn sort_by_name(paths: &mut [PathBuf]) {
+    let number = |p: &PathBuf| {
+        p.file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+    };
+    if paths.iter().all(|p| number(p).is_some()) {
+        paths.sort_by(|a, b| {
+            let (x, y) = (number(a).unwrap_or(0.0), number(b).unwrap_or(0.0));
+            x.total_cmp(&y).then_with(|| a.cmp(b))
+        });
+    } else {
+        paths.sort_by(|a, b| alphanumeric_sort::compare_path(a, b).then_with(|| a.cmp(b)));
+    }
 }
 
 /// A unit name safe as a folder name: ASCII letters, digits, `-` and `_`
@@ -185,6 +208,37 @@ mod tests {
             .to_string();
         assert!(e.contains("more than 1048576 bytes"), "{e}");
         assert!(e.contains("bomb.json.gz"), "{e}");
+    }
+
+    #[test]
+    fn regression_images_are_listed_by_the_numbers_in_their_names() {
+        // Byte order listed `10.jpg` before `2.jpg`: the wrong frame beside each pose.
+        let sorted = |names: &[&str]| {
+            let mut p: Vec<PathBuf> = names.iter().map(PathBuf::from).collect();
+            sort_by_name(&mut p);
+            p.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            sorted(&["10.jpg", "2.jpg", "1.jpg"]),
+            ["1.jpg", "2.jpg", "10.jpg"]
+        );
+        // time stamps by value, whatever their decimals
+        assert_eq!(
+            sorted(&["1305031102.25.png", "1305031102.2.png", "999999999.9.png"]),
+            ["999999999.9.png", "1305031102.2.png", "1305031102.25.png"]
+        );
+        // names with words: digit runs by value
+        assert_eq!(
+            sorted(&["f/frame10.jpg", "f/frame9.jpg", "f/frame0010b.jpg"]),
+            ["f/frame9.jpg", "f/frame10.jpg", "f/frame0010b.jpg"]
+        );
+        // padded names keep the order they always had; equal values go by bytes
+        assert_eq!(
+            sorted(&["00010.jpg", "00002.jpg", "2.jpg"]),
+            ["00002.jpg", "2.jpg", "00010.jpg"]
+        );
     }
 
     #[test]

@@ -144,6 +144,21 @@ impl Manifest {
         {
             return Err(Error::input(path, format!("part: {e}")));
         }
+        // Shard and unit names become paths a merge writes and copies: each must be
+        // one plain name inside the dataset (`../x` or `/etc/x` wrote outside it).
+        for (i, s) in m.shards.iter().enumerate() {
+            if let Some(bad) = std::iter::once(&s.file)
+                .chain(&s.units)
+                .find(|name| !is_plain_name(name))
+            {
+                return Err(Error::input(
+                    path,
+                    format!(
+                        "shards[{i}]: `{bad}` is not a plain file or unit name (one path component, not `.` or `..`)"
+                    ),
+                ));
+            }
+        }
         if m.format == DATASET_FORMAT
             && let Some((i, s)) =
                 (m.shards.iter().enumerate()).find(|(_, s)| s.bytes.is_none() || s.sha256.is_none())
@@ -249,4 +264,13 @@ pub fn target_flags(actions: &[Action]) -> (bool, bool) {
         .any(|a| matches!(a, Action::Motion(m) if m.axis() == ego_action::Axis::Yaw));
     let nla = actions.iter().any(|a| !matches!(a, Action::Motion(_)));
     (turn, nla)
+}
+
+/// One plain path component: not empty, `.` or `..`, no separator.
+fn is_plain_name(name: &str) -> bool {
+    let mut parts = std::path::Path::new(name).components();
+    matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(_)), None)
+    ) && !name.contains(['/', '\\'])
 }

@@ -284,17 +284,13 @@ pub fn build_poses(
     let src = &config.source;
     let spec = BuildSpec {
         source: "poses".into(),
-        params: serde_json::json!({
-            "trajectory": src.trajectory.display().to_string(),
-            "frames": src.frames.display().to_string(),
+        params: src.manifest_params(serde_json::json!({
             "annotations": config.annotations.display().to_string(),
             "interval": config.interval,
             "frame": format!("{:?}", config.frame).to_lowercase(),
             "thresholds": config.thresholds,
             "max_gap": config.max_gap.unwrap_or(config.interval / DEFAULT_GAP_DIVISOR),
-            "frames_list": src.frames_list.as_ref().map(|p| p.display().to_string()),
-            "max_time_diff": src.frames_list.as_ref().map(|_| src.max_time_diff),
-        }),
+        })),
         seed: None,
         shard_size: 1,
         part,

@@ -57,6 +57,34 @@ impl TrajectorySource {
         Ok(())
     }
 
+    /// A builder's own manifest parameters (an object) with this source's settings
+    /// added; both sources write the same keys, so a build can be repeated from its
+    /// manifest. Something other than an object is returned as it is.
+    pub(crate) fn manifest_params(&self, own: serde_json::Value) -> serde_json::Value {
+        use serde_json::{Value, json};
+        let Value::Object(mut params) = own else {
+            return own;
+        };
+        let source = [
+            ("trajectory", json!(self.trajectory.display().to_string())),
+            ("frames", json!(self.frames.display().to_string())),
+            (
+                "frames_list",
+                json!(self.frames_list.as_ref().map(|p| p.display().to_string())),
+            ),
+            (
+                "max_time_diff",
+                json!(self.frames_list.as_ref().map(|_| self.max_time_diff)),
+            ),
+            ("format", json!(self.format.map(|f| format!("{f:?}")))),
+            ("kitti_fps", json!(self.kitti_fps)),
+        ];
+        for (key, value) in source {
+            params.insert(key.to_owned(), value);
+        }
+        Value::Object(params)
+    }
+
     /// The unit name of its samples: the trajectory file's stem.
     pub(crate) fn unit_name(&self) -> String {
         self.trajectory

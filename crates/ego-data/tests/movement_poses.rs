@@ -155,6 +155,18 @@ fn a_real_recording_gives_pairs_within_its_runs_and_ranges() {
     let m = build_movement_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert!(m.complete);
     assert_eq!(m.skipped.get("tracking_gap"), Some(&4), "{:?}", m.skipped);
+    // the same source keys as a poses build's manifest, beside this builder's own
+    for key in [
+        "trajectory",
+        "frames",
+        "frames_list",
+        "max_time_diff",
+        "format",
+        "kitti_fps",
+    ] {
+        assert!(m.params.get(key).is_some(), "{key} missing: {}", m.params);
+    }
+    assert_eq!(m.params["from"], "poses");
     let moving = m.samples + m.skipped.get("no_moving_pair").copied().unwrap_or(0);
     assert_eq!(
         moving, 40,

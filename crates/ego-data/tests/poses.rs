@@ -77,12 +77,34 @@ fn kitti_and_gravity_frames_read_the_same_motion() {
     c.source.trajectory = data("poses/turn_then_forward.kitti");
     c.frame = MotionFrame::Gravity;
     let out = tempfile::tempdir().unwrap();
-    assert_eq!(
-        build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress)
-            .unwrap()
-            .samples,
-        3
+    let m = build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    assert_eq!(m.samples, 3);
+    // The manifest says how the file was read, so the build can be repeated from it.
+    assert_eq!(m.params["kitti_fps"], 10.0);
+    assert!(m.params["format"].is_null(), "{}", m.params);
+    assert!(
+        m.params["trajectory"]
+            .as_str()
+            .is_some_and(|t| t.ends_with("turn_then_forward.kitti")),
+        "{}",
+        m.params
     );
+}
+
+#[test]
+fn regression_the_manifest_records_the_kitti_rate_and_format() {
+    // A poses dataset's manifest had neither: one read at 20 Hz looked like 10 Hz.
+    let mut c = config();
+    c.source.trajectory = data("poses/turn_then_forward.kitti");
+    c.source.kitti_fps = 20.0;
+    c.source.format = Some(PoseFormat::Kitti { fps: 20.0 });
+    c.interval = 0.75;
+    let out = tempfile::tempdir().unwrap();
+    let m = build_poses(out.path(), &c, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    assert_eq!(m.samples, 3);
+    assert_eq!(m.params["kitti_fps"], 20.0);
+    assert_eq!(m.params["format"], "Kitti { fps: 20.0 }");
+    assert_eq!(m.params["interval"], 0.75);
 }
 
 #[test]
@@ -853,5 +875,57 @@ fn a_repeated_time_stamp_keeps_its_first_pose_and_a_backward_one_is_refused() {
     assert!(
         e.contains("before the previous") && e.contains("t.tum:2"),
         "{e}"
+    );
+}
+
+#[test]
+fn regression_frames_with_one_stem_keep_their_own_images() {
+    // Frames were keyed by file stem: `00003.jpg` and `00003.png` shared one dataset
+    // image, so a sample showed the other frame.
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let mut text = String::new();
+    for i in 0..61_u8 {
+        // 0.2 m/s straight ahead at 10 Hz
+        let _ = writeln!(
+            text,
+            "{} {} 0 0 0 0 0 1",
+            f64::from(i) * 0.1,
+            f64::from(i) * 0.02
+        );
+        // name order is pose order: 00000.jpg, 00000.png, 00001.jpg, ...
+        let (k, png) = (i / 2, i % 2 == 1);
+        let colour = image::Rgb([k * 8, if png { 255 } else { 0 }, 0]);
+        let name = format!("{k:05}.{}", if png { "png" } else { "jpg" });
+        image::RgbImage::from_pixel(8, 6, colour)
+            .save(frames.join(name))
+            .unwrap();
+    }
+    let traj = dir.path().join("walk.tum");
+    std::fs::write(&traj, text).unwrap();
+    let config = PosesConfig::new(traj, frames.clone(), data("poses/annotations.json"));
+    let out = dir.path().join("ds");
+    let m = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    assert!(m.samples >= 3, "{m:?}");
+    let pixel = |path: &std::path::Path| *image::open(path).unwrap().to_rgb8().get_pixel(0, 0);
+    let mut pngs = 0;
+    for s in common::shard_json(&out) {
+        let frame = s["meta"]["frame"].as_str().unwrap();
+        pngs += usize::from(std::path::Path::new(frame).extension() == Some("png".as_ref()));
+        let current = s["recent"].as_array().unwrap().last().unwrap()["image"]
+            .as_str()
+            .unwrap()
+            .to_owned();
+        let (got, want) = (pixel(&out.join(&current)), pixel(&frames.join(frame)));
+        let near = (0..3).all(|c| (i16::from(got[c]) - i16::from(want[c])).abs() <= 12);
+        assert!(
+            near,
+            "{frame}: {current} shows {got:?}, the frame is {want:?}"
+        );
+    }
+    assert!(
+        pngs > 0,
+        "no sample on a .png frame: the test tests nothing"
     );
 }

@@ -210,8 +210,61 @@ impl Shared {
                 .map(|m| f64::from(m.q))
                 .collect();
         }
-        Ok((Targets { arms, hands }, WAIST.map(q)))
+        let waist = WAIST.map(q);
+        plausible_reading(&arms, &hands, &waist)?;
+        Ok((Targets { arms, hands }, waist))
     }
+}
+
+/// How far past its URDF limit a measured arm or hand joint may read before the
+/// reading is taken for a fault (encoders settle a little past a hard stop).
+const READING_MARGIN_RAD: f64 = 0.25;
+
+/// Refuses a state whose joint positions no G1 can have: not finite, an arm or hand
+/// joint more than [`READING_MARGIN_RAD`] past its limit, a waist joint past ±π.
+/// The state becomes the hold command at engagement and the tracking reference
+/// after: a NaN there would pass every later check (a comparison with NaN is false).
+fn plausible_reading(
+    arms: &[Vec<f64>; 2],
+    hands: &[Vec<f64>; 2],
+    waist: &[f64; 3],
+) -> std::result::Result<(), String> {
+    let check = |what: &str, q: f64, (lo, hi): (f64, f64)| {
+        if q.is_finite() && q >= lo - READING_MARGIN_RAD && q <= hi + READING_MARGIN_RAD {
+            Ok(())
+        } else {
+            Err(format!(
+                "implausible joint state: {what} reads {q} rad (limits {lo}..{hi})"
+            ))
+        }
+    };
+    for side in Side::BOTH {
+        let name = side.name();
+        for ((q, joint), limits) in arms[side as usize]
+            .iter()
+            .zip(ARM_JOINTS)
+            .zip(arm_limits(side))
+        {
+            check(&format!("{name} {joint}"), *q, limits)?;
+        }
+        for (k, (q, limits)) in hands[side as usize]
+            .iter()
+            .zip(hand_limits(side))
+            .enumerate()
+        {
+            check(&format!("{name} hand motor {k}"), *q, limits)?;
+        }
+    }
+    let pi = std::f64::consts::PI;
+    for (q, joint) in waist.iter().zip(["waist yaw", "waist roll", "waist pitch"]) {
+        // ±π, less the margin `check` adds: no body joint turns further.
+        check(
+            joint,
+            *q,
+            (-pi + READING_MARGIN_RAD, pi - READING_MARGIN_RAD),
+        )?;
+    }
+    Ok(())
 }
 
 type LowWriter = DataWriter<LowCmd, CDRSerializerAdapter<LowCmd>>;
@@ -827,6 +880,37 @@ mod tests {
         assert!(s.fault.is_none(), "{:?}", s.fault);
         // Every left arm joint reached its target of 1.0 rad.
         assert!((s.command.arms[0][0] - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn regression_an_implausible_joint_state_is_a_fault_not_a_command() {
+        // A NaN position became the hold command and the tracking reference: NaN
+        // passes every comparison, so it was sent with kp 60 and never faulted.
+        let c = ArmConfig::default();
+        for (motor, q, named) in [
+            (18, f32::NAN, "left elbow reads NaN"),
+            (25, 40.0, "right elbow reads 40"),
+            (13, f32::INFINITY, "waist roll reads inf"),
+            (12, -3.5, "waist yaw reads -3.5"),
+        ] {
+            let mut s = engaged_shared();
+            s.low.as_mut().unwrap().1.motor_state[motor].q = q;
+            let e = s.measured(0.0, 1.0).unwrap_err();
+            assert!(e.contains(named) && e.contains("implausible"), "{e}");
+            s.weight = 1.0;
+            tick(&mut s, 0.0, 0.01, &c);
+            let f = s.fault.clone().unwrap();
+            assert!(f.contains(named), "{f}");
+            assert_eq!(s.weight_target, 0.0, "a fault releases the arms");
+        }
+        let mut s = engaged_shared();
+        s.hands[1].as_mut().unwrap().2.motor_state[4].q = f32::NAN;
+        let e = s.measured(0.0, 1.0).unwrap_err();
+        assert!(e.contains("right hand motor 4"), "{e}");
+        // A joint a little past its limit (an encoder at a hard stop) still reads.
+        let mut s = engaged_shared();
+        s.low.as_mut().unwrap().1.motor_state[18].q = -1.2; // elbow limit -1.0472
+        assert!(s.measured(0.0, 1.0).is_ok());
     }
 
     #[test]

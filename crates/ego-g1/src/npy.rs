@@ -72,11 +72,12 @@ pub(crate) fn read_npy(bytes: &[u8]) -> Result<NpyArray> {
     if field(header, "fortran_order")?.starts_with("True") {
         return Err(Error::Npy("Fortran-order arrays are not supported".into()));
     }
-    let shape_text = field(header, "shape")?;
-    let close = shape_text
-        .find(')')
-        .ok_or_else(|| Error::Npy(format!("bad shape in {header}")))?;
-    let shape = shape_text[1..close]
+    let bad_shape = || Error::Npy(format!("bad shape in {header}"));
+    let shape_text = field(header, "shape")?
+        .strip_prefix('(')
+        .ok_or_else(bad_shape)?;
+    let close = shape_text.find(')').ok_or_else(bad_shape)?;
+    let shape = shape_text[..close]
         .split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
@@ -85,7 +86,6 @@ pub(crate) fn read_npy(bytes: &[u8]) -> Result<NpyArray> {
                 .map_err(|e| Error::Npy(format!("shape `{s}`: {e}")))
         })
         .collect::<Result<Vec<_>>>()?;
-    let n: usize = shape.iter().product();
     let raw = &bytes[start + len..];
     let size = match descr.as_str() {
         "|u1" | "<u1" => 1,
@@ -93,10 +93,13 @@ pub(crate) fn read_npy(bytes: &[u8]) -> Result<NpyArray> {
         "<i8" | "<f8" => 8,
         d => return Err(Error::Npy(format!("unsupported dtype `{d}`"))),
     };
-    if raw.len() != n * size {
+    // Checked: a reply's shape is the peer's to choose (`(2**40, 2**40)` wraps to 0).
+    let needed = (shape.iter())
+        .try_fold(size, |acc: usize, &d| acc.checked_mul(d))
+        .ok_or_else(|| Error::Npy(format!("shape {shape:?} of `{descr}` is too large")))?;
+    if raw.len() != needed {
         return Err(Error::Npy(format!(
-            "shape {shape:?} of `{descr}` needs {} bytes, got {}",
-            n * size,
+            "shape {shape:?} of `{descr}` needs {needed} bytes, got {}",
             raw.len()
         )));
     }
@@ -132,5 +135,44 @@ mod tests {
         assert_eq!((a.shape.as_slice(), a.data.len()), (&[4][..], 4));
         assert!(read_npy(b"nope").is_err());
         assert!(read_npy(&write_npy("<f4", &[2, 3], &data[..8])).is_err());
+    }
+
+    /// An `.npy` with `header` as its header text and `data` after it.
+    fn with_header(header: &str, data: &[u8]) -> Vec<u8> {
+        let mut out = MAGIC.to_vec();
+        out.extend_from_slice(&[1, 0]);
+        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        out.extend_from_slice(header.as_bytes());
+        out.extend_from_slice(data);
+        out
+    }
+
+    #[test]
+    fn regression_a_hostile_shape_is_an_error_not_a_panic() {
+        // `'shape': ),` sliced [1..0]; a multi-byte first character sliced inside it;
+        // a huge shape overflowed the byte count (a panic in debug, 0 in release).
+        let head =
+            |shape: &str| format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
+        for shape in [
+            ")",
+            "é)",
+            "(",
+            "(2, x)",
+            "(4294967296, 4294967296, 16)",
+            "(18446744073709551615,)",
+        ] {
+            let e = read_npy(&with_header(&head(shape), &[]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("shape"), "{shape}: {e}");
+        }
+        // the overflowing product wrapped to 0 bytes: with no data it once passed
+        let e = read_npy(&with_header(&head("(4611686018427387904, 4)"), &[]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("too large"), "{e}");
+        // a scalar: the empty shape needs one element
+        let a = read_npy(&with_header(&head("()"), &1.5f32.to_le_bytes())).unwrap();
+        assert_eq!((a.shape.len(), a.data.as_slice()), (0, &[1.5][..]));
     }
 }

@@ -68,6 +68,11 @@ impl Default for PresetTable {
     }
 }
 
+/// Most steps in one preset.
+pub const MAX_PRESET_STEPS: usize = 16;
+/// Longest wait after one preset step, seconds (the longest built-in is 3 s).
+pub const MAX_PRESET_WAIT_S: f64 = 30.0;
+
 impl PresetTable {
     /// Reads a table from TOML text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<PresetTable> {
@@ -76,15 +81,19 @@ impl PresetTable {
             message: format!("{e} ({origin})"),
         })?;
         for (id, steps) in &t.preset {
+            // A preset runs with the executor's watchdog disarmed: its waits are
+            // bounded here, or one number could hold the robot mid-gesture for years.
             if steps.is_empty()
-                || steps
-                    .iter()
-                    .any(|s| !(s.wait_s.is_finite() && s.wait_s >= 0.0))
+                || steps.len() > MAX_PRESET_STEPS
+                || steps.iter().any(|s| {
+                    !(s.wait_s.is_finite() && (0.0..=MAX_PRESET_WAIT_S).contains(&s.wait_s))
+                })
             {
                 return Err(Error::Config {
                     field: "presets",
                     message: format!(
-                        "preset `{id}` needs steps with finite wait_s >= 0 ({origin})"
+                        "preset `{id}` needs 1 to {MAX_PRESET_STEPS} steps, each with wait_s \
+                         in [0, {MAX_PRESET_WAIT_S}] seconds ({origin})"
                     ),
                 });
             }
@@ -121,5 +130,30 @@ mod tests {
                 .to_string()
                 .contains("bad.toml")
         );
+    }
+
+    #[test]
+    fn regression_a_preset_wait_is_bounded() {
+        // wait_s = 1e20 panicked in the sleep after the arm request went out; 1e9
+        // slept 31 years with the watchdog disarmed for the skill.
+        let step = |wait: &str| {
+            format!(
+                "[[preset.wave]]\nservice = \"arm\"\napi_id = 7106\nparameter = {{ data = 0 }}\nwait_s = {wait}\n"
+            )
+        };
+        for wait in ["1e20", "1e9", "30.5", "-1.0", "nan", "inf"] {
+            let e = PresetTable::from_toml(&step(wait), "p.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("wait_s in [0, 30]") && e.contains("p.toml"),
+                "{wait}: {e}"
+            );
+        }
+        assert!(PresetTable::from_toml(&step("30.0"), "p.toml").is_ok());
+        let e = PresetTable::from_toml(&step("1.0").repeat(MAX_PRESET_STEPS + 1), "p.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1 to 16 steps"), "{e}");
     }
 }

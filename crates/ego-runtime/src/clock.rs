@@ -40,8 +40,12 @@ impl Clock for SystemClock {
         self.origin.elapsed().as_secs_f64()
     }
     fn sleep(&self, seconds: f64) {
-        if seconds.is_finite() && seconds > 0.0 {
-            std::thread::sleep(Duration::from_secs_f64(seconds));
+        // Not `from_secs_f64`: past `Duration::MAX` (1e20 s) it panics. Callers bound
+        // their waits; an unrepresentable one returns at once.
+        if seconds > 0.0
+            && let Ok(d) = Duration::try_from_secs_f64(seconds)
+        {
+            std::thread::sleep(d);
         }
     }
 }

@@ -1,6 +1,7 @@
 //! The routes: `GET /v1/models`, `POST /v1/chat/completions` (also without `/v1`), and
 //! JSON 404/405 answers for everything else.
 
+use std::fmt::Write as _;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
@@ -27,6 +28,19 @@ pub(crate) struct AppState {
     pub(crate) defaults: GenerateOptions,
     pub(crate) seq: AtomicU64,
     pub(crate) sessions: crate::sessions::Sessions,
+    /// Chat requests decoding their images at once (one per core): with
+    /// [`decode_limit`], what the server holds in decoded images is bounded.
+    pub(crate) decoding: tokio::sync::Semaphore,
+}
+
+/// Most pixels one image of a chat request with `images` images may decode to: the
+/// request's share of what its limits let reach the vision tower (`--max-images`
+/// images of `--max-image-pixels` each), never more than the decoder's own limit. A
+/// request of 13 frames under the defaults may send 4 MP each, one image 40 MP; 32
+/// images of 40 MP (3.8 GB decoded from a few hundred kilobytes of PNG) are refused.
+pub(crate) fn decode_limit(images: usize, limits: &ego_qwen3vl::PromptLimits) -> u64 {
+    let budget = (limits.max_images.max(1) as u64).saturating_mul(limits.max_image_pixels);
+    (budget / images.max(1) as u64).min(ego_context::ImageOptions::default().max_pixels)
 }
 
 pub(crate) fn router(state: Arc<AppState>) -> Router {
@@ -240,13 +254,29 @@ async fn answer(s: &Arc<AppState>, request: Request) -> Result<Response, ApiErro
         ));
     }
     let stream = req.stream.unwrap_or(false);
-    let decode_max = ego_context::ImageOptions::default().max_pixels;
+    let decode_max = decode_limit(images, &s.config.prompt);
+    let decoding = s
+        .decoding
+        .acquire()
+        .await
+        .map_err(|e| ApiError::server(format!("the image decoders are closed: {e}")))?;
     let messages = tokio::task::spawn_blocking(move || {
         ego_qwen3vl::messages_from_chat(&req, None, decode_max)
     })
     .await
     .map_err(|e| ApiError::server(format!("reading the images failed: {e}")))?
-    .map_err(ApiError::from_engine)?;
+    .map_err(|e| {
+        let mut e = ApiError::from_engine(e);
+        if e.message.contains(&decode_max.to_string()) {
+            let _ = write!(
+                e.message,
+                " (a request of {images} images may decode each to {decode_max} pixels: \
+                 the server's --max-images x --max-image-pixels, shared among them)"
+            );
+        }
+        e
+    })?;
+    drop(decoding);
     let mut events = s.queue.submit(messages, options).map_err(ApiError::from)?;
     match events.recv().await {
         Some(Event::Started) => {}

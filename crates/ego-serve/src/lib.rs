@@ -76,6 +76,9 @@ pub fn serve(
         defaults,
         seq: AtomicU64::new(0),
         sessions: sessions::Sessions::new(config.session_ttl, config.max_sessions),
+        decoding: tokio::sync::Semaphore::new(
+            std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
+        ),
     };
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;

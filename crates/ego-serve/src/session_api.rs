@@ -272,6 +272,12 @@ fn prepare(
     }
     next.push_frame(h.time, pixels)
         .map_err(|e| bad(e.to_string()))?;
+    // Frames no later sample shows are freed on every step, recorded or decided (a
+    // session of frames only held 3600 full frames, 4.9 MB each at 1280x1280), here
+    // on the blocking pool: this can encode one history JPEG.
+    if let Err(e) = next.compact() {
+        tracing::warn!("cannot compact the session's frames: {e}");
+    }
     if !decide {
         return Ok(Prepared {
             memory: next,
@@ -336,10 +342,6 @@ async fn run_step(
     let frame_index = prepared.memory.len() - 1;
     session.memory = prepared.memory;
     session.steps += 1;
-    // Frames no later sample shows are freed; this can encode one history JPEG.
-    if let Err(e) = session.memory.compact() {
-        tracing::warn!("cannot compact session {id}: {e}");
-    }
     slot.touch();
     Ok(axum::Json(answer(&g, session.steps, frame_index, prepare_ms)).into_response())
 }

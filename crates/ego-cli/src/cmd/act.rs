@@ -7,6 +7,7 @@ use std::time::Duration;
 use ego_context::{ImageOptions, Prompt, Sample};
 use ego_policy::{HttpConfig, HttpPolicy, Policy, SessionPolicy};
 
+use super::bounds::in_range;
 use crate::ExitError;
 
 /// Sends a sample to an OpenAI-compatible chat-completions server (vLLM,
@@ -42,28 +43,23 @@ pub struct Args {
     #[arg(long, value_name = "VAR", default_value = "OPENAI_API_KEY")]
     api_key_env: String,
     /// Sampling temperature.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, value_parser = in_range(0.0, 2.0))]
     temperature: f64,
     /// Token budget of the answer.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=1 << 20))]
     max_tokens: u32,
     /// Time budget of the whole decision, retries included, seconds.
-    #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 30.0, value_parser = in_range(0.05, 86_400.0))]
     timeout: f64,
     /// Longest wait for a connection, per attempt, seconds.
-    #[arg(long, value_name = "SECS", default_value_t = 5.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 5.0, value_parser = in_range(0.05, 3600.0))]
     connect_timeout: f64,
     /// Extra attempts after connection errors and 5xx answers (never after 4xx).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(0..=100))]
     retries: u32,
     /// Reject images with more pixels than this, before decoding.
     #[arg(long, default_value_t = ImageOptions::default().max_pixels)]
     max_pixels: u64,
-}
-
-fn seconds(name: &str, v: f64) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(v)
-        .map_err(|_| anyhow::anyhow!("--{name} must be a non-negative number of seconds, got {v}"))
 }
 
 impl Args {
@@ -77,8 +73,9 @@ impl Args {
             api_key_env: Some(self.api_key_env),
             temperature: self.temperature,
             max_tokens: self.max_tokens,
-            timeout: seconds("timeout", self.timeout)?,
-            connect_timeout: seconds("connect-timeout", self.connect_timeout)?,
+            // in range: clap checked both
+            timeout: Duration::from_secs_f64(self.timeout),
+            connect_timeout: Duration::from_secs_f64(self.connect_timeout),
             retries: self.retries,
             images: ImageOptions {
                 max_pixels: self.max_pixels,
