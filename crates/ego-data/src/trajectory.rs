@@ -17,7 +17,8 @@ use crate::pose::{CameraPose, PoseFormat, Vec3, data_lines, mean_down, parse_tra
 pub struct TrajectorySource {
     /// The trajectory (TUM, or KITTI).
     pub trajectory: PathBuf,
-    /// One image per trajectory line, in file-name order (unused with `frames_list`).
+    /// One image per trajectory line, in name order, by the numbers in the names
+    /// (unused with `frames_list`).
     pub frames: PathBuf,
     /// Frames with their own time stamps (`timestamp filename` lines), matched to the
     /// poses by time; `None`: `frames` holds one image per pose line.
@@ -181,7 +182,7 @@ fn detect_format(path: &Path, text: &str, fps: f64) -> PoseFormat {
     }
 }
 
-/// `frames` holding exactly one image per pose line, in file-name order.
+/// `frames` holding exactly one image per pose line, in name order (`list_images`).
 fn one_image_per_pose(src: &TrajectorySource, text: &str, poses: usize) -> Result<Vec<PathBuf>> {
     let images = list_images(&src.frames)?;
     if images.len() < poses {

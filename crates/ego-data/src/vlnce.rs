@@ -6,7 +6,8 @@
 //! {"instruction_text"}, "goals"}, ...]}`, `.json` or `.json.gz`), the
 //! ground truth (`{"<episode_id>": {"locations": [[x, y, z], ...], "actions":
 //! [...]}}`), and rendered frames `{FRAMES}/{episode_id}/`, one image per
-//! step in file-name order: frame `i` is the observation before action `i`.
+//! step in name order (by the numbers in the names): frame `i` is the observation
+//! before action `i`.
 //! Actions: `0` stop, `1` forward 0.25 m, `2` left 15°, `3` right 15°, and
 //! `4`/`5` look up/down 30° of the v2 action space.
 //!

@@ -60,7 +60,8 @@ struct PosesArgs {
     /// (camera-to-world, x right, y down, z forward) or KITTI (12 numbers a line).
     #[arg(long, value_name = "FILE", required_if_eq("from", "poses"))]
     trajectory: Option<PathBuf>,
-    /// One image per trajectory line, in file-name order.
+    /// One image per trajectory line, in name order (by the numbers in the names:
+    /// `2.jpg` before `10.jpg`).
     #[arg(long, value_name = "DIR", conflicts_with = "frames_list")]
     frames: Option<PathBuf>,
     /// Frames at their own rate instead: `timestamp filename` lines (TUM's `rgb.txt`).

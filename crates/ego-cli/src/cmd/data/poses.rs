@@ -18,7 +18,8 @@ pub struct Args {
     /// numbers a line).
     #[arg(long, value_name = "FILE")]
     trajectory: PathBuf,
-    /// One image per trajectory line, in file-name order.
+    /// One image per trajectory line, in name order (by the numbers in the names:
+    /// `2.jpg` before `10.jpg`).
     #[arg(
         long,
         value_name = "DIR",
