@@ -37,10 +37,10 @@ pub use self::gr00t::{ActionChunk, G1DataConfig, Gr00tClient, Observation};
 pub use self::head::{Head, LineHead, NoHead};
 pub use self::network::DdsNetwork;
 pub use self::posture::{LowStatePosture, Posture, Tilt, tilt_deg};
-pub use self::presets::{PresetStep, PresetTable};
+pub use self::presets::{MAX_PRESET_STEPS, MAX_PRESET_WAIT_S, PresetStep, PresetTable};
 pub use self::profile::{G1_MAX_SPEED, G1_MAX_YAW_RATE, g1_executor_config};
 pub use self::rpc::{LOCO_SERVICES, Recorder, Reply, Rpc, Scripted, call_ok, probe_loco_service};
-pub use self::skills::{G1Skills, Manipulator};
+pub use self::skills::{G1Skills, MAX_UTTERANCE_CHARS, Manipulator};
 pub use self::speech::{Espeak, Mute, Speaker, VoiceService};
 #[cfg(feature = "v4l2")]
 pub use self::v4l2cam::V4l2Camera;

@@ -11,6 +11,10 @@ use crate::rpc::{Rpc, call_ok};
 use crate::speech::Speaker;
 use ego_runtime::Clock;
 
+/// Longest utterance the robot speaks, characters: about 40 s at espeak-ng's 160 words
+/// a minute (an EgoActing question or greeting is a sentence).
+pub const MAX_UTTERANCE_CHARS: usize = 600;
+
 /// Runs a manipulation command to its end (a VLA on the arms and hands).
 pub trait Manipulator: Send {
     /// Runs `task` (the NLA text, e.g. `Pick up the cup`).
@@ -57,6 +61,13 @@ impl G1Skills {
 impl Skills for G1Skills {
     fn speak(&mut self, speech: &Speech) -> ego_runtime::Result<SkillOutcome> {
         let verb = speech.verb();
+        let chars = speech.utterance().chars().count();
+        if chars > MAX_UTTERANCE_CHARS {
+            // The model's text is untrusted: a 64 KiB answer would talk for an hour.
+            return Ok(SkillOutcome::failed(format!(
+                "{verb}: an utterance of {chars} characters is over the {MAX_UTTERANCE_CHARS} the robot says at once"
+            )));
+        }
         Ok(match self.speaker.say(speech.utterance()) {
             Ok(how) => SkillOutcome::ok(format!("{verb}: {how}")),
             Err(e) => SkillOutcome::failed(e.to_string()),

@@ -1,9 +1,11 @@
 //! Text to speech: espeak-ng (a local process: plays, or writes WAV files) or
 //! the G1's voice service (TtsMaker, 1001).
 
+use std::io::Read as _;
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Command, Stdio};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use crate::api::tts;
 use crate::error::{Error, Result};
@@ -27,6 +29,9 @@ pub struct Espeak {
     pub words_per_minute: u32,
     /// Write WAV files here instead of playing.
     pub wav_dir: Option<PathBuf>,
+    /// Longest an utterance may take, seconds; past it the process is killed (it
+    /// runs while the executor's watchdog is disarmed for the skill).
+    pub timeout_s: f64,
     count: u32,
 }
 
@@ -38,6 +43,7 @@ impl Espeak {
             voice: "en-us".into(),
             words_per_minute: 160,
             wav_dir: None,
+            timeout_s: 60.0,
             count: 0,
         }
     }
@@ -69,24 +75,59 @@ impl Speaker for Espeak {
         }
         // `--` so an utterance starting with '-' is not an option.
         cmd.arg("--").arg(text);
-        let out = cmd.output().map_err(|e| {
-            Error::Speech(format!(
-                "cannot run `{}`: {e} (install espeak-ng)",
-                self.program
-            ))
-        })?;
-        if !out.status.success() {
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| {
+                Error::Speech(format!(
+                    "cannot run `{}`: {e} (install espeak-ng)",
+                    self.program
+                ))
+            })?;
+        let status = wait_within(&mut child, self.timeout_s)
+            .map_err(|e| Error::Speech(format!("`{}`: {e}", self.program)))?;
+        if !status.success() {
+            let mut stderr = String::new();
+            if let Some(mut pipe) = child.stderr.take() {
+                // espeak-ng's messages are a line or two; read no more than a page
+                let _ = (&mut pipe).take(4096).read_to_string(&mut stderr);
+            }
             return Err(Error::Speech(format!(
-                "`{}` exited with {}: {}",
+                "`{}` exited with {status}: {}",
                 self.program,
-                out.status,
-                String::from_utf8_lossy(&out.stderr).trim()
+                stderr.trim()
             )));
         }
         Ok(match wav {
             Some(w) => format!("espeak-ng wrote {}", w.display()),
             None => "espeak-ng spoke".into(),
         })
+    }
+}
+
+/// Waits for `child` at most `timeout_s` seconds (polled every 10 ms); past it the
+/// child is killed and reaped.
+fn wait_within(
+    child: &mut std::process::Child,
+    timeout_s: f64,
+) -> std::io::Result<std::process::ExitStatus> {
+    let limit = Duration::try_from_secs_f64(timeout_s).unwrap_or(Duration::MAX);
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait()? {
+            return Ok(status);
+        }
+        if start.elapsed() >= limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                format!("still speaking after {timeout_s} s: stopped"),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(10));
     }
 }
 

@@ -162,3 +162,41 @@ fn manipulation(text: &str) -> ego_action::Manipulation {
         other => panic!("{text:?} is {other:?}"),
     }
 }
+
+#[test]
+fn regression_speech_is_bounded_in_length_and_time() {
+    // An utterance went to the speaker whatever its length (the parser allows 64 KiB,
+    // an hour of speech), and espeak-ng ran without a timeout while the watchdog was
+    // disarmed for the skill.
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut s = skills(&rec, &clock, true);
+    let long = "la ".repeat(ego_g1::MAX_UTTERANCE_CHARS);
+    let o = s
+        .speak(&ego_action::Speech::new("speak", &long).unwrap())
+        .unwrap();
+    assert!(
+        !o.success && o.reason.contains("characters is over the 600"),
+        "{o:?}"
+    );
+    assert!(rec.sent().is_empty(), "nothing reached the voice service");
+
+    let dir = tempfile::tempdir().unwrap();
+    let slow = dir.path().join("slow-tts");
+    std::fs::write(&slow, "#!/bin/sh\nsleep 30\n").unwrap();
+    let mut perms = std::fs::metadata(&slow).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&slow, perms).unwrap();
+    let mut espeak = Espeak::new();
+    espeak.program = slow.display().to_string();
+    espeak.timeout_s = 0.3;
+    let t0 = std::time::Instant::now();
+    let e = ego_g1::Speaker::say(&mut espeak, "hello")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("still speaking after 0.3 s"), "{e}");
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(10),
+        "{:?}",
+        t0.elapsed()
+    );
+}
