@@ -279,18 +279,18 @@ fn regression_chat_images_decode_within_the_requests_share() {
     // (The processor brings every image to at least 256x256, so the limit is above.)
     let server = Server::start(&["--max-images", "2", "--max-image-pixels", "70000"]);
     let (status, _, answer) = server.post(&with_images(&[
-        png_data_url(300, 250),
-        png_data_url(300, 250),
+        png_data_url(320, 300),
+        png_data_url(320, 300),
     ]));
     assert_eq!(status, 400, "{answer}");
     assert!(
-        answer.contains("may decode each to 70000 pixels")
+        answer.contains("each of this request's 2 images may decode to")
             && answer.contains("--max-images x --max-image-pixels"),
         "{answer}"
     );
     // Alone, the same image has the whole budget (140,000 pixels) to decode in; its
-    // resize to 288x256 is then over --max-image-pixels, as before.
-    let (status, _, answer) = server.post(&with_images(&[png_data_url(300, 250)]));
+    // resize is then over --max-image-pixels, as before.
+    let (status, _, answer) = server.post(&with_images(&[png_data_url(320, 300)]));
     assert_eq!(status, 400, "{answer}");
     assert!(
         answer.contains("after the processor's resize") && !answer.contains("may decode"),

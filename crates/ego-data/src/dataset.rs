@@ -110,6 +110,7 @@ impl UnitContext<'_> {
 
     /// The dataset path of an image file brought to `height` (read, resized
     /// and re-encoded once per height).
+    ///
     /// A key already given to another file (two frames `0001.jpg` and `0001.png`, or
     /// `left/0001.png` and `right/0001.png`, both keyed by their stem) gets the
     /// first free `key~N`, N from 2: each file keeps its own image.
@@ -298,7 +299,7 @@ fn distinct_unit_ids<U>(units: &[(String, U)]) -> Vec<String> {
     (units.iter())
         .map(|(id, _)| {
             let mut name = id.clone();
-            // at most one try per unit before a free one
+            // each try passes a name some unit holds: it ends within units.len() tries
             let mut n = 2_u64;
             while used.contains(&name) || (name != *id && given.contains(name.as_str())) {
                 name = format!("{id}-{n}");

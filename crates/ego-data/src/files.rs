@@ -138,12 +138,9 @@ fn read_json_limited<T: serde::de::DeserializeOwned>(path: &Path, limit: u64) ->
     })
 }
 
-/// The image files of a folder (jpg, jpeg, png), in name order: by value where
-/// every name is a number (`2.png` before `10.png`, time stamps such as
-/// `1305031102.2.png` before `1305031102.25.png`), else in natural order (digit runs
-/// by value: `frame2.jpg` before `frame10.jpg`). Names the same by either rule
-/// (`01.png`, `1.png`) go by their bytes. Plain byte order put `10.jpg` before
-/// `2.jpg`, and so the wrong image beside each pose or step.
+/// The image files of a folder (jpg, jpeg, png), in name order, by the numbers in
+/// the names: see [`NameKey`]. Plain byte order put `10.jpg` before `2.jpg`, and so
+/// the wrong image beside each pose or step.
 pub(crate) fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io("list", dir, e))?;
     let mut out = Vec::new();
@@ -160,21 +157,76 @@ pub(crate) fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Sorts as [`list_images`] lists.
+/// How [`list_images`] orders frames, as the manifests of the builders that use it
+/// record it (`frame_order`): a build begun under plain byte order is not resumed or
+/// merged with one under this.
+pub(crate) const FRAME_ORDER: &str = "numbers-by-value";
+
+/// Sorts as [`list_images`] lists: by [`NameKey`], equal keys (`01.png`, `1.png`)
+/// by the paths' bytes.
 fn sort_by_name(paths: &mut [PathBuf]) {
-    let number = |p: &PathBuf| {
-        p.file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.parse::<f64>().ok())
-            .filter(|v| v.is_finite())
-    };
-    if paths.iter().all(|p| number(p).is_some()) {
-        paths.sort_by(|a, b| {
-            let (x, y) = (number(a).unwrap_or(0.0), number(b).unwrap_or(0.0));
-            x.total_cmp(&y).then_with(|| a.cmp(b))
-        });
-    } else {
-        paths.sort_by(|a, b| alphanumeric_sort::compare_path(a, b).then_with(|| a.cmp(b)));
+    paths.sort_by_cached_key(|p| (NameKey::of(p), p.clone()));
+}
+
+/// A file name as runs of text and numbers, ordered run by run: a number by its
+/// value (`2` before `10`, leading zeros aside), a decimal fraction after it as a
+/// fraction (`1.25` before `1.5`, `0.30000000000000004` before `0.4`), so frame
+/// numbers and time stamps sort as they count, padded or not; text by its bytes.
+/// Computed from the name lossily as UTF-8, so every pair compares the same way.
+#[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct NameKey(Vec<NameRun>);
+
+#[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum NameRun {
+    /// Digits without leading zeros, by their count first; the fraction's digits
+    /// without trailing zeros, compared as text.
+    Number {
+        digits: usize,
+        integer: String,
+        fraction: String,
+    },
+    Text(String),
+}
+
+impl NameKey {
+    fn of(path: &Path) -> NameKey {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let mut runs = Vec::new();
+        let mut rest = name.as_str();
+        while !rest.is_empty() {
+            let digits = rest.len() - rest.trim_start_matches(|c: char| c.is_ascii_digit()).len();
+            if digits == 0 {
+                let text =
+                    rest.len() - rest.trim_start_matches(|c: char| !c.is_ascii_digit()).len();
+                runs.push(NameRun::Text(rest[..text].to_string()));
+                rest = &rest[text..];
+                continue;
+            }
+            let integer = rest[..digits].trim_start_matches('0').to_string();
+            rest = &rest[digits..];
+            // `.` then digits: a fraction (the `.` of `5.png` is text)
+            let after_dot = rest.strip_prefix('.').unwrap_or("");
+            let frac = after_dot.len()
+                - after_dot
+                    .trim_start_matches(|c: char| c.is_ascii_digit())
+                    .len();
+            let fraction = if rest.starts_with('.') && frac > 0 {
+                let f = after_dot[..frac].trim_end_matches('0').to_string();
+                rest = &after_dot[frac..];
+                f
+            } else {
+                String::new()
+            };
+            runs.push(NameRun::Number {
+                digits: integer.len(),
+                integer,
+                fraction,
+            });
+        }
+        NameKey(runs)
     }
 }
 
@@ -224,10 +276,34 @@ mod tests {
             sorted(&["10.jpg", "2.jpg", "1.jpg"]),
             ["1.jpg", "2.jpg", "10.jpg"]
         );
-        // time stamps by value, whatever their decimals
+        // time stamps by value, whatever their decimals, with a stray name beside them
         assert_eq!(
-            sorted(&["1305031102.25.png", "1305031102.2.png", "999999999.9.png"]),
-            ["999999999.9.png", "1305031102.2.png", "1305031102.25.png"]
+            sorted(&[
+                "1305031102.25.png",
+                "thumb.jpg",
+                "1305031102.2.png",
+                "999999999.9.png"
+            ]),
+            [
+                "999999999.9.png",
+                "1305031102.2.png",
+                "1305031102.25.png",
+                "thumb.jpg"
+            ]
+        );
+        assert_eq!(
+            sorted(&[
+                "f_0.4.png",
+                "f_0.30000000000000004.png",
+                "f_1.5.jpg",
+                "f_1.25.jpg"
+            ]),
+            [
+                "f_0.30000000000000004.png",
+                "f_0.4.png",
+                "f_1.25.jpg",
+                "f_1.5.jpg"
+            ]
         );
         // names with words: digit runs by value
         assert_eq!(
@@ -239,6 +315,21 @@ mod tests {
             sorted(&["00010.jpg", "00002.jpg", "2.jpg"]),
             ["00002.jpg", "2.jpg", "00010.jpg"]
         );
+    }
+
+    #[test]
+    fn a_name_that_is_not_utf8_sorts_without_breaking_the_order() {
+        // A comparator that switched rules per pair could cycle (and `sort_by` may
+        // panic on that); a key per name cannot.
+        use std::os::unix::ffi::OsStrExt as _;
+        let odd = PathBuf::from(std::ffi::OsStr::from_bytes(b"f5\xff.jpg"));
+        let mut p = vec![
+            PathBuf::from("f10.jpg"),
+            odd.clone(),
+            PathBuf::from("f9.jpg"),
+        ];
+        sort_by_name(&mut p);
+        assert_eq!(p, [odd, PathBuf::from("f9.jpg"), PathBuf::from("f10.jpg")]);
     }
 
     #[test]

@@ -79,6 +79,8 @@ impl TrajectorySource {
             ),
             ("format", json!(self.format.map(|f| format!("{f:?}")))),
             ("kitti_fps", json!(self.kitti_fps)),
+            // `frames` is listed in this order (a frame list keeps its own)
+            ("frame_order", json!(crate::files::FRAME_ORDER)),
         ];
         for (key, value) in source {
             params.insert(key.to_owned(), value);

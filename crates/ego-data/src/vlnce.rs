@@ -254,6 +254,7 @@ pub fn build_vlnce(
             "frames": config.frames.display().to_string(),
             "jitter_m": config.jitter_m,
             "jitter_deg": config.jitter_deg,
+            "frame_order": crate::files::FRAME_ORDER,
         }),
         seed: Some(config.seed),
         shard_size,

@@ -163,10 +163,12 @@ fn a_real_recording_gives_pairs_within_its_runs_and_ranges() {
         "max_time_diff",
         "format",
         "kitti_fps",
+        "frame_order",
     ] {
         assert!(m.params.get(key).is_some(), "{key} missing: {}", m.params);
     }
     assert_eq!(m.params["from"], "poses");
+    assert_eq!(m.params["frame_order"], "numbers-by-value");
     let moving = m.samples + m.skipped.get("no_moving_pair").copied().unwrap_or(0);
     assert_eq!(
         moving, 40,

@@ -82,6 +82,7 @@ fn kitti_and_gravity_frames_read_the_same_motion() {
     // The manifest says how the file was read, so the build can be repeated from it.
     assert_eq!(m.params["kitti_fps"], 10.0);
     assert!(m.params["format"].is_null(), "{}", m.params);
+    assert_eq!(m.params["frame_order"], "numbers-by-value");
     assert!(
         m.params["trajectory"]
             .as_str()

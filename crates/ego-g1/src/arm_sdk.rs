@@ -229,40 +229,38 @@ fn plausible_reading(
     hands: &[Vec<f64>; 2],
     waist: &[f64; 3],
 ) -> std::result::Result<(), String> {
-    let check = |what: &str, q: f64, (lo, hi): (f64, f64)| {
-        if q.is_finite() && q >= lo - READING_MARGIN_RAD && q <= hi + READING_MARGIN_RAD {
+    // Every tick reads: the joint's name is made only for a refusal.
+    let check = |what: &dyn Fn() -> String, q: f64, (lo, hi): (f64, f64)| {
+        let (lo, hi) = (lo - READING_MARGIN_RAD, hi + READING_MARGIN_RAD);
+        if q.is_finite() && (lo..=hi).contains(&q) {
             Ok(())
         } else {
             Err(format!(
-                "implausible joint state: {what} reads {q} rad (limits {lo}..{hi})"
+                "implausible joint state: {} reads {q} rad (a reading is taken in [{lo:.4}, {hi:.4}])",
+                what()
             ))
         }
     };
     for side in Side::BOTH {
         let name = side.name();
-        for ((q, joint), limits) in arms[side as usize]
-            .iter()
+        for ((q, joint), limits) in (arms[side as usize].iter())
             .zip(ARM_JOINTS)
             .zip(arm_limits(side))
         {
-            check(&format!("{name} {joint}"), *q, limits)?;
+            check(&|| format!("{name} {joint}"), *q, limits)?;
         }
-        for (k, (q, limits)) in hands[side as usize]
-            .iter()
+        for (k, (q, limits)) in (hands[side as usize].iter())
             .zip(hand_limits(side))
             .enumerate()
         {
-            check(&format!("{name} hand motor {k}"), *q, limits)?;
+            check(&|| format!("{name} hand motor {k}"), *q, limits)?;
         }
     }
     let pi = std::f64::consts::PI;
     for (q, joint) in waist.iter().zip(["waist yaw", "waist roll", "waist pitch"]) {
         // ±π, less the margin `check` adds: no body joint turns further.
-        check(
-            joint,
-            *q,
-            (-pi + READING_MARGIN_RAD, pi - READING_MARGIN_RAD),
-        )?;
+        let within_pi = (-pi + READING_MARGIN_RAD, pi - READING_MARGIN_RAD);
+        check(&|| joint.to_string(), *q, within_pi)?;
     }
     Ok(())
 }
@@ -437,7 +435,7 @@ impl G1ArmHand {
             };
             if now - start > timeout_s {
                 return Err(arm_err(format!(
-                    "no robot state in {timeout_s:.1} s: {why}"
+                    "no usable robot state in {timeout_s:.1} s: {why}"
                 )));
             }
             self.clock.sleep(0.01);

@@ -83,19 +83,24 @@ impl PresetTable {
         for (id, steps) in &t.preset {
             // A preset runs with the executor's watchdog disarmed: its waits are
             // bounded here, or one number could hold the robot mid-gesture for years.
-            if steps.is_empty()
-                || steps.len() > MAX_PRESET_STEPS
-                || steps.iter().any(|s| {
-                    !(s.wait_s.is_finite() && (0.0..=MAX_PRESET_WAIT_S).contains(&s.wait_s))
-                })
-            {
-                return Err(Error::Config {
-                    field: "presets",
-                    message: format!(
-                        "preset `{id}` needs 1 to {MAX_PRESET_STEPS} steps, each with wait_s \
-                         in [0, {MAX_PRESET_WAIT_S}] seconds ({origin})"
-                    ),
-                });
+            let refuse = |what: String| Error::Config {
+                field: "presets",
+                message: format!("preset `{id}`: {what} ({origin})"),
+            };
+            if steps.is_empty() || steps.len() > MAX_PRESET_STEPS {
+                return Err(refuse(format!(
+                    "{} steps; a preset has 1 to {MAX_PRESET_STEPS}",
+                    steps.len()
+                )));
+            }
+            if let Some((k, step)) = (steps.iter().enumerate()).find(|(_, s)| {
+                !(s.wait_s.is_finite() && (0.0..=MAX_PRESET_WAIT_S).contains(&s.wait_s))
+            }) {
+                return Err(refuse(format!(
+                    "step {} has wait_s = {}; it must be in [0, {MAX_PRESET_WAIT_S}] seconds",
+                    k + 1,
+                    step.wait_s
+                )));
             }
         }
         Ok(t)
@@ -145,8 +150,11 @@ mod tests {
             let e = PresetTable::from_toml(&step(wait), "p.toml")
                 .unwrap_err()
                 .to_string();
+            let value = wait.parse::<f64>().unwrap();
             assert!(
-                e.contains("wait_s in [0, 30]") && e.contains("p.toml"),
+                e.contains(&format!("step 1 has wait_s = {value}"))
+                    && e.contains("in [0, 30] seconds")
+                    && e.contains("p.toml"),
                 "{wait}: {e}"
             );
         }
@@ -154,6 +162,6 @@ mod tests {
         let e = PresetTable::from_toml(&step("1.0").repeat(MAX_PRESET_STEPS + 1), "p.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("1 to 16 steps"), "{e}");
+        assert!(e.contains("17 steps; a preset has 1 to 16"), "{e}");
     }
 }

@@ -75,6 +75,12 @@ impl Speaker for Espeak {
         }
         // `--` so an utterance starting with '-' is not an option.
         cmd.arg("--").arg(text);
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return Err(Error::Speech(format!(
+                "espeak timeout_s must be a positive number of seconds, got {}",
+                self.timeout_s
+            )));
+        }
         let mut child = cmd
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -89,15 +95,15 @@ impl Speaker for Espeak {
         let status = wait_within(&mut child, self.timeout_s)
             .map_err(|e| Error::Speech(format!("`{}`: {e}", self.program)))?;
         if !status.success() {
-            let mut stderr = String::new();
+            let mut stderr = Vec::new();
             if let Some(mut pipe) = child.stderr.take() {
                 // espeak-ng's messages are a line or two; read no more than a page
-                let _ = (&mut pipe).take(4096).read_to_string(&mut stderr);
+                let _ = (&mut pipe).take(4096).read_to_end(&mut stderr);
             }
             return Err(Error::Speech(format!(
                 "`{}` exited with {status}: {}",
                 self.program,
-                stderr.trim()
+                String::from_utf8_lossy(&stderr).trim()
             )));
         }
         Ok(match wav {
@@ -108,12 +114,13 @@ impl Speaker for Espeak {
 }
 
 /// Waits for `child` at most `timeout_s` seconds (polled every 10 ms); past it the
-/// child is killed and reaped.
+/// child is killed and reaped. Wall time, not the skills' clock: the process speaks
+/// in real time whatever clock drives the agent.
 fn wait_within(
     child: &mut std::process::Child,
     timeout_s: f64,
 ) -> std::io::Result<std::process::ExitStatus> {
-    let limit = Duration::try_from_secs_f64(timeout_s).unwrap_or(Duration::MAX);
+    let limit = Duration::try_from_secs_f64(timeout_s).unwrap_or(Duration::MAX); // checked > 0
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait()? {

@@ -41,11 +41,10 @@ impl Clock for SystemClock {
     }
     fn sleep(&self, seconds: f64) {
         // Not `from_secs_f64`: past `Duration::MAX` (1e20 s) it panics. Callers bound
-        // their waits; an unrepresentable one returns at once.
-        if seconds > 0.0
-            && let Ok(d) = Duration::try_from_secs_f64(seconds)
-        {
-            std::thread::sleep(d);
+        // their waits; a longer one sleeps as long as a `Duration` can, as the manual
+        // clock advances by all of it.
+        if seconds.is_finite() && seconds > 0.0 {
+            std::thread::sleep(Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX));
         }
     }
 }

@@ -40,7 +40,11 @@ pub(crate) struct AppState {
 /// images of 40 MP (3.8 GB decoded from a few hundred kilobytes of PNG) are refused.
 pub(crate) fn decode_limit(images: usize, limits: &ego_qwen3vl::PromptLimits) -> u64 {
     let budget = (limits.max_images.max(1) as u64).saturating_mul(limits.max_image_pixels);
-    (budget / images.max(1) as u64).min(ego_context::ImageOptions::default().max_pixels)
+    let share = budget / images.max(1) as u64;
+    // Room for the processor's rounding to its 32-pixel factor: an image that rounds
+    // down to --max-image-pixels decodes.
+    let side = (share as f64).sqrt() + 32.0;
+    ((side * side) as u64).min(ego_context::ImageOptions::default().max_pixels)
 }
 
 pub(crate) fn router(state: Arc<AppState>) -> Router {
@@ -267,10 +271,13 @@ async fn answer(s: &Arc<AppState>, request: Request) -> Result<Response, ApiErro
     .map_err(|e| ApiError::server(format!("reading the images failed: {e}")))?
     .map_err(|e| {
         let mut e = ApiError::from_engine(e);
-        if e.message.contains(&decode_max.to_string()) {
+        // The engine words an image over the decode limit with the limit's number;
+        // the share is named only where it, not the decoder's own cap, was the limit.
+        let shared = decode_max < ego_context::ImageOptions::default().max_pixels;
+        if shared && e.message.contains(&format!("{decode_max}")) {
             let _ = write!(
                 e.message,
-                " (a request of {images} images may decode each to {decode_max} pixels: \
+                " (each of this request's {images} images may decode to {decode_max} pixels: \
                  the server's --max-images x --max-image-pixels, shared among them)"
             );
         }

@@ -247,6 +247,7 @@ struct Prepared {
 }
 
 fn prepare(
+    id: &str,
     memory: &EpisodeMemory,
     frame: &[u8],
     h: &StepHeaders,
@@ -276,7 +277,7 @@ fn prepare(
     // session of frames only held 3600 full frames, 4.9 MB each at 1280x1280), here
     // on the blocking pool: this can encode one history JPEG.
     if let Err(e) = next.compact() {
-        tracing::warn!("cannot compact the session's frames: {e}");
+        tracing::warn!("cannot compact the frames of session {id}: {e}");
     }
     if !decide {
         return Ok(Prepared {
@@ -324,10 +325,12 @@ async fn run_step(
     let frame = read_body(request, &s.config).await?;
     let memory = session.memory.clone();
     let max_pixels = s.config.prompt.max_image_pixels;
-    let prepared =
-        tokio::task::spawn_blocking(move || prepare(&memory, &frame, &headers, max_pixels, decide))
-            .await
-            .map_err(|e| ApiError::server(format!("preparing the step failed: {e}")))??;
+    let sid = id.to_string();
+    let prepared = tokio::task::spawn_blocking(move || {
+        prepare(&sid, &memory, &frame, &headers, max_pixels, decide)
+    })
+    .await
+    .map_err(|e| ApiError::server(format!("preparing the step failed: {e}")))??;
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
     let Some(messages) = prepared.messages else {
         session.memory = prepared.memory;
