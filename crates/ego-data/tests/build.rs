@@ -5,7 +5,36 @@ mod common;
 
 use common::shard_json;
 use ego_context::{ImageOptions, RecentEntry, Sample};
-use ego_data::{BuildSpec, NoProgress, build};
+use ego_data::{BuildSpec, NoProgress, UnitContext, build};
+
+/// A build of the test source, `shard_size` units a shard.
+fn spec(shard_size: usize) -> BuildSpec {
+    BuildSpec {
+        source: "test".into(),
+        params: serde_json::json!({}),
+        seed: None,
+        shard_size,
+        part: ego_data::Shard::WHOLE,
+        images: ImageOptions::default(),
+    }
+}
+
+/// A unit's one sample: `frame` as its only recent image, `instruction`, stop.
+fn one_frame_sample(
+    cx: &mut UnitContext<'_>,
+    frame: &std::path::Path,
+    instruction: &str,
+) -> ego_data::Result<()> {
+    let image = cx.file_image("frame", frame, 48)?;
+    let recent = vec![RecentEntry {
+        image,
+        t: 0.0,
+        actions: None,
+    }];
+    let mut s = Sample::new(instruction, Vec::new(), recent)?;
+    s.target = Some("Stop and no action".into());
+    cx.push(s)
+}
 
 #[test]
 fn regression_units_with_one_name_keep_their_own_images() {
@@ -25,30 +54,13 @@ fn regression_units_with_one_name_keep_their_own_images() {
         .collect();
     let units: Vec<(String, usize)> =
         vec![("a_b".into(), 0), ("a_b".into(), 1), ("a_b-2".into(), 2)];
-    let spec = BuildSpec {
-        source: "test".into(),
-        params: serde_json::json!({}),
-        seed: None,
-        shard_size: 3,
-        part: ego_data::Shard::WHOLE,
-        images: ImageOptions::default(),
-    };
+    let spec = spec(3);
     let out = dir.path().join("ds");
     let m = build(
         &out,
         &spec,
         &units,
-        &|&k, cx| {
-            let image = cx.file_image("frame", &files[k], 48)?;
-            let recent = vec![RecentEntry {
-                image,
-                t: 0.0,
-                actions: None,
-            }];
-            let mut s = Sample::new(format!("unit {k}"), Vec::new(), recent)?;
-            s.target = Some("Stop and no action".into());
-            cx.push(s)
-        },
+        &|&k, cx| one_frame_sample(cx, &files[k], &format!("unit {k}")),
         &NoProgress,
     )
     .unwrap();
@@ -78,31 +90,14 @@ fn regression_a_manifest_naming_paths_outside_the_dataset_is_refused() {
     // the names a part's manifest gave: `../x` or `/x` reached outside the output.
     let dir = tempfile::tempdir().unwrap();
     let part = dir.path().join("part");
-    let spec = BuildSpec {
-        source: "test".into(),
-        params: serde_json::json!({}),
-        seed: None,
-        shard_size: 1,
-        part: ego_data::Shard::WHOLE,
-        images: ImageOptions::default(),
-    };
+    let spec = spec(1);
     let frame = dir.path().join("f.png");
     image::RgbImage::new(8, 6).save(&frame).unwrap();
     build(
         &part,
         &spec,
         &[("u".to_string(), ())],
-        &|(), cx| {
-            let image = cx.file_image("frame", &frame, 48)?;
-            let recent = vec![RecentEntry {
-                image,
-                t: 0.0,
-                actions: None,
-            }];
-            let mut s = Sample::new("go", Vec::new(), recent)?;
-            s.target = Some("Stop and no action".into());
-            cx.push(s)
-        },
+        &|(), cx| one_frame_sample(cx, &frame, "go"),
         &NoProgress,
     )
     .unwrap();
