@@ -118,11 +118,7 @@ fn check_logits_and_greedy(lora: bool) {
     let want: Vec<f32> = tensors()[key].to_vec1().unwrap();
     let got = e.first_logits(&p).unwrap();
     assert_eq!(got.len(), want.len());
-    let err = got
-        .iter()
-        .zip(&want)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0f32, f32::max);
+    let err = max_abs_diff(&got, &want);
     eprintln!("{key}: max abs err {err:e}");
     assert!(err <= 1e-3, "{key}: max abs err {err}");
     let options = GenerateOptions {
@@ -307,11 +303,7 @@ fn a_4_57_config_loads_the_same_model() {
     let p = e.prepare(&messages(&reference())).unwrap();
     let want: Vec<f32> = tensors()["logits_base"].to_vec1().unwrap();
     let got = e.first_logits(&p).unwrap();
-    let err = got
-        .iter()
-        .zip(&want)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0f32, f32::max);
+    let err = max_abs_diff(&got, &want);
     assert!(err <= 1e-3, "max abs err {err}");
 }
 
@@ -452,11 +444,7 @@ fn f16_and_f32_copies_of_the_checkpoint_give_the_reference_logits() {
         });
         let mut e = Engine::load(&dir, &LoadOptions::default()).unwrap();
         let got = e.first_logits(&e.prepare(&m).unwrap()).unwrap();
-        let err = got
-            .iter()
-            .zip(&want)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0f32, f32::max);
+        let err = max_abs_diff(&got, &want);
         eprintln!("{dtype:?} checkpoint: max abs err {err:e}");
         // bf16 → f16 is exact for the fixture's weights bar the smallest (subnormal) ones.
         assert!(err <= 1e-3, "{dtype:?}: max abs err {err}");
@@ -482,19 +470,11 @@ fn bf16_on_the_cpu_keeps_the_matrices_in_bf16_and_gives_the_f32_answer() {
     let f32_logits = f32_engine.first_logits(&p).unwrap();
     // The fixture's checkpoint is bf16: widening its matrices is exact, so only the
     // order of the sums differs from f32 weights.
-    let err = got
-        .iter()
-        .zip(&f32_logits)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0f32, f32::max);
+    let err = max_abs_diff(&got, &f32_logits);
     eprintln!("bf16 matrices against f32 ones: max abs logit difference {err:e}");
     assert!(err <= 1e-4, "max abs difference {err}");
     let want: Vec<f32> = tensors()["logits_base"].to_vec1().unwrap();
-    let to_reference = got
-        .iter()
-        .zip(&want)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0f32, f32::max);
+    let to_reference = max_abs_diff(&got, &want);
     assert!(to_reference <= 1e-3, "against transformers: {to_reference}");
     let options = GenerateOptions {
         max_new_tokens: 8,
@@ -635,4 +615,12 @@ fn resizing_matches_pillow_in_either_pass_order() {
         checked += 1;
     }
     assert_eq!(checked, 8);
+}
+
+/// The largest absolute difference between two equally long runs of values.
+fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max)
 }
