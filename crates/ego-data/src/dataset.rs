@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::files::{remove_stale_temps, write_atomic};
 use crate::manifest::{
-    DATASET_FORMAT, ImagesInfo, Manifest, Part, ShardInfo, action_type, target_flags,
+    DATASET_FORMAT, ImagesInfo, Manifest, Part, ShardInfo, action_type, is_plain_name, target_flags,
 };
 
 /// What is being built: the manifest's identity of the build.
@@ -203,6 +203,11 @@ pub fn build<U: Sync>(
 ) -> Result<Manifest> {
     if spec.shard_size == 0 {
         return Err(Error::Option("--shard-size must be at least 1".into()));
+    }
+    if let Some((bad, _)) = units.iter().find(|(id, _)| !is_plain_name(id)) {
+        return Err(Error::Option(format!(
+            "unit id {bad:?} is not one plain path component (its images would go to images/{bad}/)"
+        )));
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io("create folder", dir, e))?;
     remove_stale_temps(dir)?;

@@ -267,7 +267,7 @@ pub fn target_flags(actions: &[Action]) -> (bool, bool) {
 }
 
 /// One plain path component: not empty, `.` or `..`, no separator.
-fn is_plain_name(name: &str) -> bool {
+pub(crate) fn is_plain_name(name: &str) -> bool {
     let mut parts = std::path::Path::new(name).components();
     matches!(
         (parts.next(), parts.next()),

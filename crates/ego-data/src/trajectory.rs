@@ -88,11 +88,15 @@ impl TrajectorySource {
         Value::Object(params)
     }
 
-    /// The unit name of its samples: the trajectory file's stem.
+    /// The unit name of its samples: the trajectory file's stem, cleaned as every
+    /// builder's unit ids are ([`crate::files::unit_id`]): a stem `..` (of `...txt`) wrote
+    /// its images beside the dataset's folder, and one with spaces gave a name
+    /// that `data merge` then refused.
     pub(crate) fn unit_name(&self) -> String {
-        self.trajectory
-            .file_stem()
-            .map_or_else(|| "video".into(), |s| s.to_string_lossy().into_owned())
+        let stem = (self.trajectory.file_stem())
+            .map(|s| crate::files::unit_id(&s.to_string_lossy()))
+            .filter(|s| !s.is_empty());
+        stem.unwrap_or_else(|| "video".into())
     }
 }
 

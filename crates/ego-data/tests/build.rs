@@ -125,3 +125,30 @@ fn regression_a_manifest_naming_paths_outside_the_dataset_is_refused() {
     let merged = ego_data::merge_parts(&[part], &dir.path().join("merged")).unwrap();
     assert_eq!(merged.samples, 1);
 }
+
+#[test]
+fn regression_a_unit_id_that_is_not_a_plain_name_is_refused() {
+    // A unit id becomes the folder `images/<id>/`: `..` put a unit's images beside
+    // the dataset's folder, and `a/b` in a subfolder that `data merge` refused.
+    let dir = tempfile::tempdir().unwrap();
+    let frame = dir.path().join("frame.png");
+    image::RgbImage::new(8, 6).save(&frame).unwrap();
+    for bad in ["..", ".", "", "a/b", "/etc"] {
+        let out = dir.path().join("ds");
+        let units: Vec<(String, ())> = vec![("ok".into(), ()), (bad.into(), ())];
+        let e = build(
+            &out,
+            &spec(1),
+            &units,
+            &|(), cx| one_frame_sample(cx, &frame, "x"),
+            &NoProgress,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains(&format!("unit id {bad:?}")), "{bad}: {e}");
+        assert!(
+            !out.exists(),
+            "{bad}: nothing is written before the refusal"
+        );
+    }
+}

@@ -417,6 +417,33 @@ fn recording(times_and_x: &[(f64, f64, f64)]) -> (tempfile::TempDir, PosesConfig
 }
 
 #[test]
+fn regression_a_trajectory_stem_is_cleaned_to_a_unit_id() {
+    // The unit was the file's raw stem: `...tum` (stem `..`) wrote its images to
+    // `images/../`, outside the images folder, and `my walk.tum` gave a unit name that
+    // `data merge` refused.
+    let (dir, mut config) = recording(&[(0.0, 0.0, 0.0), (1.5, 0.0, 0.5), (3.0, 1.0, 0.5)]);
+    for (file, unit) in [("...tum", "__"), ("my walk.tum", "my_walk")] {
+        let traj = dir.path().join(file);
+        std::fs::copy(&config.source.trajectory, &traj).unwrap();
+        config.source.trajectory = traj;
+        let out = dir.path().join(format!("out-{unit}"));
+        let m = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+        assert_eq!(m.shards[0].units, [unit], "{file}");
+        assert!(out.join("images").join(unit).is_dir(), "{file}");
+        let entries: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(
+            !entries
+                .iter()
+                .any(|n| n.to_string_lossy().ends_with(".jpg")),
+            "{file}: {entries:?}"
+        );
+    }
+}
+
+#[test]
 fn tracking_gaps_split_the_trajectory_and_no_interval_spans_one() {
     // One pose, a 2 s gap; 6 s walking at 10 Hz; a 3 s gap; 4 s walking; a 5 s gap;
     // one last pose: gaps at the start, in the middle and at the end.
