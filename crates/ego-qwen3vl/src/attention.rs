@@ -7,7 +7,7 @@
 //! sequence length. Every row's softmax is its own, so chunking changes no result; the
 //! causal mask is built per chunk instead of once as an `l · s` matrix.
 
-use candle_core::{DType, Result, Tensor};
+use candle_core::{DType, Device, Result, Tensor};
 
 /// Most score values one chunk of queries holds (`batch · heads · rows · keys`): 16 Mi
 /// values, 64 megabytes in f32, plus as much again for the softmax's copy.
@@ -31,16 +31,28 @@ fn rows_per_chunk(batch_heads: usize, keys: usize, queries: usize, budget: usize
     (budget / (batch_heads * keys).max(1)).clamp(1, queries.max(1))
 }
 
-/// The additive mask of query rows `first..first + rows` over `keys` keys.
-fn causal_rows(first: usize, rows: usize, keys: usize, offset: usize) -> Vec<f32> {
-    let mut m = vec![0f32; rows * keys];
-    for i in 0..rows {
-        let visible = offset + first + i + 1;
-        for v in &mut m[i * keys + visible.min(keys)..(i + 1) * keys] {
-            *v = f32::NEG_INFINITY;
-        }
-    }
-    m
+/// The additive mask (0 or -inf) of query rows `first..first + rows` over `keys` keys,
+/// made on `device` itself: key `j` is hidden from query row `i` where
+/// `j > offset + first + i`. On a GPU a mask filled on the host went up once per chunk
+/// of every layer (about 600 MB per 2k-token prefill of a 36-layer model); here it is a
+/// comparison of two small ranges and a select.
+fn causal_mask(
+    first: usize,
+    rows: usize,
+    keys: usize,
+    offset: usize,
+    device: &Device,
+) -> Result<Tensor> {
+    let index = |v: usize| {
+        u32::try_from(v).map_err(|_| candle_core::Error::Msg(format!("position {v} past u32")))
+    };
+    let seen = index(offset + first)?;
+    let queries =
+        Tensor::arange(seen, index(offset + first + rows)?, device)?.reshape((rows, 1))?;
+    let key_pos = Tensor::arange(0, index(keys)?, device)?.reshape((1, keys))?;
+    let hidden = key_pos.broadcast_gt(&queries)?;
+    let ninf = Tensor::full(f32::NEG_INFINITY, (rows, keys), device)?;
+    hidden.where_cond(&ninf, &ninf.zeros_like()?)
 }
 
 /// `softmax(q·kᵀ·scale + mask)·v` for `q` `(b, h, l, d)` and `k`, `v` `(b, h / g, s, d)`
@@ -96,8 +108,7 @@ fn attend_within(
         };
         let mut scores = (qc.matmul(&kt)? * scale)?.to_dtype(DType::F32)?;
         if let Mask::Causal { offset } = mask {
-            let m = Tensor::from_vec(causal_rows(first, n, s, offset), (n, s), q.device())?;
-            scores = scores.broadcast_add(&m)?;
+            scores = scores.broadcast_add(&causal_mask(first, n, s, offset, q.device())?)?;
         }
         let weights = candle_nn::ops::softmax_last_dim(&scores)?.to_dtype(dtype)?;
         outputs.push(weights.matmul(&v)?);
@@ -116,6 +127,18 @@ mod tests {
 
     use super::*;
     use crate::test_support::max_err;
+
+    /// The mask filled on the host, as it was made before [`causal_mask`]: the reference.
+    fn causal_rows(first: usize, rows: usize, keys: usize, offset: usize) -> Vec<f32> {
+        let mut m = vec![0f32; rows * keys];
+        for i in 0..rows {
+            let visible = offset + first + i + 1;
+            for v in &mut m[i * keys + visible.min(keys)..(i + 1) * keys] {
+                *v = f32::NEG_INFINITY;
+            }
+        }
+        m
+    }
 
     fn random(shape: (usize, usize, usize, usize), seed: u64) -> Tensor {
         let mut rng = ego_rng::Rng::new(seed);
@@ -171,5 +194,15 @@ mod tests {
         let m = causal_rows(1, 2, 5, 2);
         let ninf = f32::NEG_INFINITY;
         assert_eq!(m, vec![0.0, 0.0, 0.0, 0.0, ninf, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        for (first, rows, keys, offset) in [(1, 2, 5, 2), (0, 7, 7, 0), (3, 4, 20, 9), (0, 1, 1, 0)]
+        {
+            let on_device = causal_mask(first, rows, keys, offset, &Device::Cpu).unwrap();
+            let on_device: Vec<f32> = on_device.flatten_all().unwrap().to_vec1().unwrap();
+            assert_eq!(
+                on_device,
+                causal_rows(first, rows, keys, offset),
+                "{first} {rows} {keys} {offset}"
+            );
+        }
     }
 }

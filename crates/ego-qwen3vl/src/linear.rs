@@ -84,9 +84,13 @@ fn transposed(t: &Tensor) -> Result<Tensor> {
     }
 }
 
-fn split(out: usize, inp: usize) -> Vec<(usize, usize)> {
+/// The per-thread output blocks of a one-row product, on the CPU only: on a GPU one
+/// product is one kernel already, and a block of `Wᵀ` is a strided view, (in, len) with
+/// row stride `out`, that cuBLAS refuses (`MatMulNonContiguous` from candle's
+/// `gemm_config`): every decoded token of a 4B-shaped model failed there.
+fn split(device: &Device, out: usize, inp: usize) -> Vec<(usize, usize)> {
     let threads = rayon::current_num_threads();
-    if threads < 2 || out * inp < SPLIT_AT || out < threads * 64 {
+    if !device.is_cpu() || threads < 2 || out * inp < SPLIT_AT || out < threads * 64 {
         return Vec::new();
     }
     let step = out.div_ceil(threads);
@@ -111,7 +115,7 @@ impl Dense {
         }
         let (out, inp) = weight.dims2()?;
         let wt = transposed(weight)?;
-        let blocks = split(out, inp)
+        let blocks = split(weight.device(), out, inp)
             .into_iter()
             .map(|(start, len)| {
                 let b = bias.as_ref().map(|b| b.narrow(0, start, len)).transpose()?;
@@ -138,7 +142,7 @@ impl Dense {
             });
         }
         let (out, inp) = weight.dims2()?;
-        let blocks = split(out, inp)
+        let blocks = split(weight.device(), out, inp)
             .into_iter()
             .map(|(start, len)| Ok((Layout::Rows(weight.narrow(0, start, len)?), None)))
             .collect::<Result<Vec<_>>>()?;

@@ -6,14 +6,28 @@ use ego_rng::Rng;
 
 use crate::engine::GenerateOptions;
 
-/// The `n` highest logits with their token ids, highest first.
+/// The `n` highest logits with their token ids, highest first (ties by the lower id).
 pub(crate) fn top_n(row: &[f32], n: usize) -> Vec<(u32, f32)> {
-    let mut idx: Vec<u32> = (0..row.len() as u32).collect();
-    idx.sort_by(|&a, &b| row[b as usize].total_cmp(&row[a as usize]).then(a.cmp(&b)));
-    idx.into_iter()
-        .take(n)
-        .map(|i| (i, row[i as usize]))
+    highest(row, n)
+        .into_iter()
+        .map(|i| (i as u32, row[i]))
         .collect()
+}
+
+/// The ids of the `n` highest logits, highest first, ties by the lower id. A selection
+/// and then a sort of the `n` alone: a sort of all 151,936 ids took 5 to 10 ms per call.
+fn highest(row: &[f32], n: usize) -> Vec<usize> {
+    let order = |a: &usize, b: &usize| row[*b].total_cmp(&row[*a]).then(a.cmp(b));
+    if n == 0 {
+        return Vec::new();
+    }
+    let mut idx: Vec<usize> = (0..row.len()).collect();
+    if n < idx.len() {
+        idx.select_nth_unstable_by(n - 1, order);
+        idx.truncate(n);
+    }
+    idx.sort_unstable_by(order);
+    idx
 }
 
 /// Greedy at temperature 0; otherwise temperature, then top-k, then top-p (the order of
@@ -30,10 +44,9 @@ pub(crate) fn sample(row: &[f32], o: &GenerateOptions, rng: &mut Rng) -> u32 {
     if o.temperature == 0.0 {
         return argmax();
     }
-    let mut idx: Vec<usize> = (0..row.len()).collect();
-    idx.sort_by(|&a, &b| row[b].total_cmp(&row[a]).then(a.cmp(&b)));
-    if o.top_k > 0 {
-        idx.truncate(o.top_k);
+    let idx = highest(row, if o.top_k > 0 { o.top_k } else { row.len() });
+    if idx.is_empty() {
+        return argmax();
     }
     let max = f64::from(row[idx[0]]);
     let mut probs: Vec<f64> = idx
@@ -55,7 +68,6 @@ pub(crate) fn sample(row: &[f32], o: &GenerateOptions, rng: &mut Rng) -> u32 {
             }
         }
         probs.truncate(keep);
-        idx.truncate(keep);
         let total: f64 = probs.iter().sum();
         for p in &mut probs {
             *p /= total;
@@ -69,12 +81,31 @@ pub(crate) fn sample(row: &[f32], o: &GenerateOptions, rng: &mut Rng) -> u32 {
             return idx[j] as u32;
         }
     }
-    idx.last().map_or_else(argmax, |&i| i as u32)
+    idx[probs.len() - 1] as u32
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_highest_logits_are_those_of_a_full_sort() {
+        let mut rng = Rng::new(11);
+        // values on a coarse grid: many ties, which go to the lower id
+        let row: Vec<f32> = (0..5000)
+            .map(|_| (rng.range(-4.0, 4.0) * 4.0).round() as f32)
+            .collect();
+        let mut sorted: Vec<u32> = (0..row.len() as u32).collect();
+        sorted.sort_by(|&a, &b| row[b as usize].total_cmp(&row[a as usize]).then(a.cmp(&b)));
+        for n in [0, 1, 5, 64, 4999, 5000, 6000] {
+            let want: Vec<(u32, f32)> = sorted
+                .iter()
+                .take(n)
+                .map(|&i| (i, row[i as usize]))
+                .collect();
+            assert_eq!(top_n(&row, n), want, "n = {n}");
+        }
+    }
 
     #[test]
     fn sampling_is_seeded_and_greedy_at_zero() {

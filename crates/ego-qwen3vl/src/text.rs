@@ -217,14 +217,12 @@ impl TextModel {
         Ok(self.embed.forward(&t)?.to_dtype(self.dtype)?)
     }
 
-    /// Empties the caches, keeping their buffers when they already hold `capacity` tokens.
+    /// Empties the caches for a request of at most `capacity` tokens. Each allocates its
+    /// buffer once, at that size, on its first append, and never grows it after
+    /// (candle's `KvCache::reset` would drop the buffer too, so none is kept).
     pub(crate) fn reset(&mut self, capacity: usize) {
         for c in &mut self.caches {
-            if c.k_cache().max_seq_len() >= capacity && c.k_cache().max_seq_len() <= 4 * capacity {
-                c.reset();
-            } else {
-                *c = KvCache::new(2, capacity.max(1));
-            }
+            *c = KvCache::new(2, capacity.max(1));
         }
     }
 

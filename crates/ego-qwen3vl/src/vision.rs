@@ -58,14 +58,10 @@ impl Block {
     }
 
     /// One block over the patches of several frames at once: the norms and products run
-    /// on all rows together, attention within each `(first row, rows)` segment (a frame).
-    fn forward(
-        &self,
-        x: &Tensor,
-        cos: &Tensor,
-        sin: &Tensor,
-        segments: &[(usize, usize)],
-    ) -> Result<Tensor> {
+    /// on all rows together, attention within each frame. The frames of one [`FrameRun`]
+    /// share their positions, so their attention runs as one batch: a call per frame made
+    /// about 15 kernel launches per frame and block on a GPU (13 frames × 24 blocks).
+    fn forward(&self, x: &Tensor, cos: &Tensor, sin: &Tensor, runs: &[FrameRun]) -> Result<Tensor> {
         let (n, h) = x.dims2()?;
         let hd = h / self.heads;
         let qkv = self
@@ -73,12 +69,19 @@ impl Block {
             .forward(&self.norm1.forward(x)?)?
             .reshape((n, 3, self.heads, hd))?;
         let scale = 1.0 / (hd as f64).sqrt();
-        let frames = segments
+        let frames = runs
             .iter()
-            .map(|&(first, rows)| {
-                let part = qkv.narrow(0, first, rows)?.permute((1, 2, 0, 3))?; // (3, heads, rows, hd)
-                let (cos, sin) = (cos.narrow(0, first, rows)?, sin.narrow(0, first, rows)?);
-                let head = |i: usize| part.get(i)?.unsqueeze(0)?.contiguous();
+            .map(|r| {
+                let part = qkv
+                    .narrow(0, r.first, r.rows * r.frames)?
+                    .reshape((r.frames, r.rows, 3, self.heads, hd))?
+                    .permute((2, 0, 3, 1, 4))?; // (3, frames, heads, rows, hd)
+                // every frame of the run has the first one's positions
+                let (cos, sin) = (
+                    cos.narrow(0, r.first, r.rows)?,
+                    sin.narrow(0, r.first, r.rows)?,
+                );
+                let head = |i: usize| part.get(i)?.contiguous();
                 let (q, k, v) = (head(0)?, head(1)?, head(2)?);
                 let dtype = q.dtype();
                 let q = candle_nn::rotary_emb::rope(&q.to_dtype(DType::F32)?, &cos, &sin)?
@@ -86,9 +89,8 @@ impl Block {
                 let k = candle_nn::rotary_emb::rope(&k.to_dtype(DType::F32)?, &cos, &sin)?
                     .to_dtype(dtype)?;
                 Ok(attend(&q, &k, &v, scale, Mask::Full)?
-                    .squeeze(0)?
-                    .transpose(0, 1)?
-                    .reshape((rows, h))?)
+                    .transpose(1, 2)?
+                    .reshape((r.frames * r.rows, h))?)
             })
             .collect::<Result<Vec<_>>>()?;
         let mut frames = frames;
@@ -103,6 +105,43 @@ impl Block {
             &self.fc1.forward(&self.norm2.forward(&x)?)?,
         )?)?;
         Ok(crate::kernels::add(&x, &m)?)
+    }
+}
+
+/// Consecutive frames of one grid (`h × w` patches each) in the batch's patch rows:
+/// attention runs within each frame, and frames of one grid have the same positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct FrameRun {
+    /// The first frame's first row.
+    first: usize,
+    /// Rows per frame (`h · w`).
+    rows: usize,
+    /// The grid's (h, w).
+    grid_hw: [usize; 2],
+    /// Frames in the run.
+    frames: usize,
+}
+
+impl FrameRun {
+    /// Appends the `t` frames of an image of `grid_thw` starting at row `first`, joining
+    /// the last run where its frames have the same grid and end at `first`.
+    fn extend(runs: &mut Vec<FrameRun>, first: usize, [t, h, w]: [usize; 3]) {
+        if t == 0 || h * w == 0 {
+            return;
+        }
+        if let Some(last) = runs.last_mut()
+            && last.grid_hw == [h, w]
+            && last.first + last.rows * last.frames == first
+        {
+            last.frames += t;
+            return;
+        }
+        runs.push(FrameRun {
+            first,
+            rows: h * w,
+            grid_hw: [h, w],
+            frames: t,
+        });
     }
 }
 
@@ -271,7 +310,7 @@ impl VisionModel {
             cos.push(c);
             sin.push(s);
             // Attention runs per frame (cu_seqlens in transformers); an image has one.
-            segments.extend((0..t).map(|f| (first + f * h * w, h * w)));
+            FrameRun::extend(&mut segments, first, [t, h, w]);
             first += n;
         }
         let x = Tensor::cat(&patches, 0)?.to_dtype(self.dtype)?;

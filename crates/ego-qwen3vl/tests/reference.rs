@@ -588,6 +588,75 @@ fn encoded_frames_answer_as_decoded_ones_and_hit_the_cache_by_their_bytes() {
     assert_eq!(b.prompt_tokens, a.prompt_tokens);
 }
 
+#[test]
+fn frames_encoded_in_one_batch_answer_as_frames_encoded_alone() {
+    // Frames of one size run their vision attention as one batch; each must still see
+    // only its own patches. Five frames: two history frames of one size, three recent
+    // ones of another.
+    let mut memory = ego_context::EpisodeMemory::new("Go to the door");
+    for k in 0..5u8 {
+        let frame = image::RgbImage::from_fn(96, 72, |x, y| {
+            image::Rgb([(x as u8).wrapping_mul(k + 2), y as u8 * 3, k * 50])
+        });
+        memory.push_frame(f64::from(k), frame).unwrap();
+        memory
+            .record_actions(&ego_action::parse("Move forward 0.2 meters").unwrap())
+            .unwrap();
+    }
+    let messages = ego_qwen3vl::sample_messages(
+        &memory.sample().unwrap(),
+        &ego_context::Prompt::default(),
+        &ego_context::ImageOptions::default(),
+    )
+    .unwrap();
+    let frames: Vec<Content> = (messages.iter())
+        .flat_map(|m| match &m.content {
+            ego_qwen3vl::MessageContent::Parts(parts) => parts.clone(),
+            ego_qwen3vl::MessageContent::Text(_) => Vec::new(),
+        })
+        .filter(|p| matches!(p, Content::Encoded(_)))
+        .collect();
+    assert_eq!(frames.len(), 5);
+    let options = GenerateOptions {
+        max_new_tokens: 3,
+        temperature: 0.0,
+        ..GenerateOptions::default()
+    };
+    let mut batched = engine(false);
+    let a = batched.generate(&messages, &options).unwrap();
+    assert_eq!(a.timings.images_encoded, 5);
+    let sizes: std::collections::BTreeSet<[usize; 3]> = a.grid_thw.iter().copied().collect();
+    assert_eq!(sizes.len(), 2, "two frame sizes: {:?}", a.grid_thw);
+    let mut alone = engine(false);
+    for frame in &frames {
+        let one = vec![Message::parts(
+            "user",
+            vec![Content::Text("Look:".into()), frame.clone()],
+        )];
+        assert_eq!(
+            alone
+                .generate(&one, &options)
+                .unwrap()
+                .timings
+                .images_encoded,
+            1
+        );
+    }
+    let b = alone.generate(&messages, &options).unwrap();
+    assert_eq!(
+        b.timings.images_cached, 5,
+        "every frame came from its own encoding"
+    );
+    assert_eq!(a.tokens, b.tokens);
+    let ids =
+        |g: &ego_qwen3vl::Generation| g.first_token_top.iter().map(|t| t.0).collect::<Vec<_>>();
+    assert_eq!(ids(&a), ids(&b));
+    let logits =
+        |g: &ego_qwen3vl::Generation| g.first_token_top.iter().map(|t| t.1).collect::<Vec<_>>();
+    let diff = max_abs_diff(&logits(&a), &logits(&b));
+    assert!(diff < 1e-4, "batched and alone differ by {diff}");
+}
+
 /// Pillow 13's bicubic resize, both pass orders (`tests/data/make_resize_fixture.py`):
 /// byte for byte.
 #[test]
