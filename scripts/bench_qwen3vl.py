@@ -82,7 +82,10 @@ def tokenizer_dir(given=None) -> Path:
     return Path(spec.origin).parent / "tokenizer_files"
 
 
-def build(out: Path, preset: str, tok_dir=None):
+def build(out: Path, preset: str, tok_dir=None, device=None):
+    """The random-weight checkpoint of `preset` in `out`. With `device` ("cuda") the
+    weights are made there in bf16 (seconds for the 4B shape; on the CPU in f32 first,
+    as the benchmark has always made them, a few minutes)."""
     p = PRESETS[preset]
     tok_dir = tokenizer_dir(tok_dir)
     shutil.rmtree(out, ignore_errors=True)
@@ -111,7 +114,16 @@ def build(out: Path, preset: str, tok_dir=None):
         vision_end_token_id=151653, tie_word_embeddings=True,
     )
     torch.manual_seed(0)
-    model = Qwen3VLForConditionalGeneration(config)
+    if device is None:
+        model = Qwen3VLForConditionalGeneration(config)
+    else:
+        default = torch.get_default_dtype()
+        torch.set_default_dtype(torch.bfloat16)
+        try:
+            with torch.device(device):
+                model = Qwen3VLForConditionalGeneration(config)
+        finally:
+            torch.set_default_dtype(default)
     with torch.no_grad():
         for name, prm in model.named_parameters():
             if name.endswith("norm.weight") or (".norm" in name and name.endswith("weight")):
@@ -156,10 +168,11 @@ def messages(paths):
     return [{"role": "user", "content": content}]
 
 
-def torch_inputs(tok, ip, msgs):
+def torch_inputs(tok, ip, msgs, image_token_id=151655):
     """transformers' inputs for `msgs` (the chat template, the image processor, the image
     pads expanded to each image's token count): (the tokenizer's encoding, the model's
-    keyword arguments)."""
+    keyword arguments). `image_token_id` is `<|image_pad|>`'s id (Qwen3's by default; the
+    tiny fixture's tokenizer has its own)."""
     images = [Image.open(c["path"]).convert("RGB") for c in msgs[0]["content"] if c["type"] == "image"]
     view = [{"role": "user", "content": [{"type": "image"} if c["type"] == "image" else c
                                          for c in msgs[0]["content"]]}]
@@ -171,7 +184,7 @@ def torch_inputs(tok, ip, msgs):
         expanded += "<|image_pad|>" * (g[0] * g[1] * g[2] // 4) + rest
     enc = tok([expanded], return_tensors="pt")
     inputs = {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"],
-              "mm_token_type_ids": (enc["input_ids"] == 151655).int(),
+              "mm_token_type_ids": (enc["input_ids"] == image_token_id).int(),
               "pixel_values": pix["pixel_values"], "image_grid_thw": pix["image_grid_thw"]}
     return enc, inputs
 
