@@ -132,6 +132,8 @@ def build(out: Path, preset: str, tok_dir=None, device=None):
                 prm.normal_(0.0, 0.02)
     model.to(torch.bfloat16).save_pretrained(out, max_shard_size="2GB")
     del model
+    if device == "cuda":
+        torch.cuda.empty_cache()  # leave the card to the engine's process
     ip = Qwen2VLImageProcessorPil(patch_size=16, temporal_patch_size=2, merge_size=2,
                                   image_mean=[0.5] * 3, image_std=[0.5] * 3,
                                   size={"shortest_edge": 65536, "longest_edge": 16777216})
@@ -168,12 +170,19 @@ def messages(paths):
     return [{"role": "user", "content": content}]
 
 
-def torch_inputs(tok, ip, msgs, image_token_id=151655):
+def load_images(msgs):
+    """The messages' frames, decoded to RGB."""
+    return [Image.open(c["path"]).convert("RGB") for c in msgs[0]["content"] if c["type"] == "image"]
+
+
+def torch_inputs(tok, ip, msgs, image_token_id=151655, images=None):
     """transformers' inputs for `msgs` (the chat template, the image processor, the image
     pads expanded to each image's token count): (the tokenizer's encoding, the model's
     keyword arguments). `image_token_id` is `<|image_pad|>`'s id (Qwen3's by default; the
-    tiny fixture's tokenizer has its own)."""
-    images = [Image.open(c["path"]).convert("RGB") for c in msgs[0]["content"] if c["type"] == "image"]
+    tiny fixture's tokenizer has its own). `images`: the frames already decoded, as the
+    engine's timed steps have them (by default read here from their paths)."""
+    if images is None:
+        images = load_images(msgs)
     view = [{"role": "user", "content": [{"type": "image"} if c["type"] == "image" else c
                                          for c in msgs[0]["content"]]}]
     text = tok.apply_chat_template(view, chat_template=CHAT_TEMPLATE, add_generation_prompt=True, tokenize=False)

@@ -72,7 +72,12 @@ EOF
 )"
 export LD_LIBRARY_PATH="${libdirs}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 echo "== binary $bin; CUDA libraries from: ${libdirs:-none found}"
-missing="$(ldd "$bin" | awk '/not found/ {print $1}' | tr '\n' ' ')"
+links="$(ldd "$bin" 2>&1 || true)"  # captured: `ldd | grep -q` can fail under pipefail
+if [ ${#cpu[@]} -eq 0 ] && [[ "$links" != *libcuda.so* ]]; then
+  echo "error: $bin does not link libcuda: not a CUDA build, it would run on the CPU (scripts/build-cuda.sh)" >&2
+  exit 2
+fi
+missing="$(awk '/not found/ {print $1}' <<<"$links" | tr '\n' ' ')"
 [ -z "$missing" ] || echo "warning: the loader cannot find: $missing" >&2
 tok_args=()
 if [ -f "$tok/tokenizer.json" ] && [ -f "$tok/tokenizer_config.json" ]; then

@@ -125,12 +125,16 @@ def transformers_fixture(device: str, dtype_name: str):
     inputs = {k: v.to(device) for k, v in inputs.items()}
     model = Qwen3VLForConditionalGeneration.from_pretrained(tiny, dtype=dtype).to(device).eval()
     logits, tokens, _ = first_logits_and_greedy(model, inputs)
-    return logits.float().cpu().numpy(), tokens
+    eos = json.loads((tiny / "generation_config.json").read_text())["eos_token_id"]
+    return logits.float().cpu().numpy(), tokens, tuple(eos)
 
 
-def compare(g, want_logits, want_tokens, tol):
+def compare(g, want_logits, want_tokens, tol, eos=()):
+    """The engine's answer `g` against reference logits and greedy tokens. transformers
+    keeps an EOS it stops at and the engine drops it: tokens are compared up to it."""
     errs = [abs(logit - float(want_logits[i])) for i, logit in g["first_token_top"]]
-    return {"same_greedy_tokens": g["tokens"] == want_tokens, "top5_logit_max_abs_err": max(errs),
+    same = until_eos(g["tokens"], eos) == until_eos(want_tokens, eos)
+    return {"same_greedy_tokens": same, "top5_logit_max_abs_err": max(errs),
             "tolerance": tol, "within": max(errs) <= tol}
 
 
@@ -144,7 +148,7 @@ def correctness(bin_path: Path, out: Path, cpu: bool, budget: Budget, save):
         # The same-card reference of the bf16 check on a GPU, checked here in f32 against
         # the logits the fixture recorded: what that reference is worth.
         try:
-            here, tokens = transformers_fixture("cpu", "f32")
+            here, tokens, _ = transformers_fixture("cpu", "f32")
             results["transformers_reference_path"] = {
                 "ok": tokens == r["greedy_base"],
                 "f32_logits_max_abs_err": float(abs(here - f32_logits).max()), "tokens": tokens}
@@ -166,9 +170,9 @@ def correctness(bin_path: Path, out: Path, cpu: bool, budget: Budget, save):
         if dtype == "bf16" and not cpu:
             # bf16 throughout on the card: held to transformers' bf16 on the same card.
             try:
-                tf_logits, tf_tokens = transformers_fixture("cuda", "bf16")
+                tf_logits, tf_tokens, eos = transformers_fixture("cuda", "bf16")
                 res["transformers_bf16_tokens"] = tf_tokens
-                res["against_transformers_bf16_same_card"] = compare(g, tf_logits, tf_tokens, tol)
+                res["against_transformers_bf16_same_card"] = compare(g, tf_logits, tf_tokens, tol, eos)
                 held = res["against_transformers_bf16_same_card"]
             except Exception:
                 res["transformers_bf16_error"] = failure("transformers bf16 on the fixture")
@@ -196,8 +200,11 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
     from bench_qwen3vl import torch_inputs
     sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
     dtype = torch.bfloat16 if device == "cuda" else torch.float32
+    from bench_qwen3vl import load_images
     tok = AutoTokenizer.from_pretrained(model_dir)
     ip = Qwen2VLImageProcessorPil.from_pretrained(model_dir)
+    # decoded once, as the engine's `generate --repeat` decodes them before its steps
+    images = load_images(msgs)
     t0 = time.perf_counter()
     model = Qwen3VLForConditionalGeneration.from_pretrained(
         model_dir, dtype=dtype, attn_implementation="sdpa").to(device).eval()
@@ -218,11 +225,12 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
     runs = []
     started = time.perf_counter()
     for k in range(repeat + 1):
-        # the next run must fit in what is left, judged by the mean so far
-        if runs and (time.perf_counter() - started) / (k + 1) * 1.5 > budget.left():
+        # the next run must fit in what is left, judged by the mean of those done (the
+        # warm-up included)
+        if k > 0 and (time.perf_counter() - started) / k * 1.5 > budget.left():
             break
         t0 = time.perf_counter()
-        enc, inputs = torch_inputs(tok, ip, msgs)
+        enc, inputs = torch_inputs(tok, ip, msgs, images=images)
         inputs["pixel_values"] = inputs["pixel_values"].to(dtype)
         inputs = {k2: v.to(device) for k2, v in inputs.items()}
         sync()
@@ -259,7 +267,45 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
             **{k2: percentiles([r[k2] for r in runs]) for k2 in keys}}
 
 
-def until_eos(tokens, eos=(151645, 151643)):
+QWEN_EOS = (151645, 151643)
+
+
+def engine_steps(cmd, repeat: int, cpu: bool, budget: Budget, result):
+    """The engine's `generate --repeat` report, or None with `engine_error` set. A probe
+    with `--repeat 1` first: its step time sets how many repetitions fit the engine's
+    share of the budget (all of `repeat` on a GPU at about a second a step), so that a
+    slow engine still leaves figures rather than a timeout."""
+    share = budget.left() * (1.0 - TRANSFORMERS_SHARE)
+    t0 = time.perf_counter()
+    probe, err = run_json(cmd + ["--repeat", "1"], share)
+    result["engine_probe_process_s"] = time.perf_counter() - t0
+    if probe is None:
+        result["engine_error"] = f"probe: {err}"
+        return None
+    if not cpu and not str(probe.get("device", "")).lower().startswith("cuda"):
+        result["engine_error"] = f"the engine ran on {probe.get('device')!r}, not the GPU: not a CUDA build?"
+        result["engine_probe"] = probe
+        return None
+    per_repeat_s = (probe["cold"]["step_ms"]["p50"] + probe["warm"]["step_ms"]["p50"]) / 1e3
+    fixed_s = result["engine_probe_process_s"] - per_repeat_s  # load and warm-up
+    room = share - result["engine_probe_process_s"]
+    fits = int((room * 0.8 - fixed_s) / max(per_repeat_s, 1e-3))
+    n = min(repeat, fits)
+    result["engine_repeat"] = max(n, 1)
+    if n < 2:
+        result["engine_note"] = f"only the probe fits the budget ({per_repeat_s:.1f} s a repetition)"
+        return probe
+    t0 = time.perf_counter()
+    engine, err = run_json(cmd + ["--repeat", str(n)], room)
+    result["engine_process_s"] = time.perf_counter() - t0
+    if engine is None:
+        result["engine_error"] = err
+        result["engine_note"] = "the figures are the probe's (--repeat 1)"
+        return probe
+    return engine
+
+
+def until_eos(tokens, eos=QWEN_EOS):
     """`tokens` up to its first EOS: with EOS masked, transformers picks another token there."""
     for i, t in enumerate(tokens):
         if t in eos:
@@ -287,16 +333,11 @@ def speed(bin_path: Path, out: Path, preset: str, repeat: int, cpu: bool, tok_di
         for c in msgs[0]["content"]]}]}
     (out / "messages.json").write_text(json.dumps(body))
     cmd = [bin_path, "generate", "--model-dir", model_dir, "--messages", out / "messages.json",
-           "--max-new-tokens", str(new_tokens), "--temperature", "0", "--ignore-eos",
-           "--repeat", str(repeat)]
+           "--max-new-tokens", str(new_tokens), "--temperature", "0", "--ignore-eos"]
     if cpu:
         cmd.append("--cpu")
-    t0 = time.perf_counter()
-    engine, err = run_json(cmd, budget.left() * (1.0 - TRANSFORMERS_SHARE))
-    result["engine_process_s"] = time.perf_counter() - t0
-    if engine is None:
-        result["engine_error"] = err
-    else:
+    engine = engine_steps(cmd, repeat, cpu, budget, result)
+    if engine is not None:
         result["engine"] = engine
     save()
     try:
@@ -307,7 +348,12 @@ def speed(bin_path: Path, out: Path, preset: str, repeat: int, cpu: bool, tok_di
     result["transformers"] = tf
     if engine is not None:
         ours = until_eos(engine["tokens"])
+        common = next((i for i, (a, b) in enumerate(zip(ours, tf["tokens"])) if a != b), min(len(ours), len(tf["tokens"])))
+        # Random bf16 weights leave small margins between the top logits: two engines'
+        # greedy paths may part early without a fault. How far they agree is the figure.
         result["same_greedy_tokens"] = ours == tf["tokens"][:len(ours)]
+        result["same_first_token"] = bool(ours) and bool(tf["tokens"]) and ours[0] == tf["tokens"][0]
+        result["common_token_prefix"] = common
         cold = engine["cold"]["step_ms"]["p50"]
         warm = engine["warm"]["step_ms"]["p50"]
         result["transformers_over_engine_cold_p50"] = tf["step_ms"]["p50"] / cold

@@ -448,6 +448,7 @@ impl Engine {
             .collect();
         let t1 = Instant::now();
         let features = self.vision.encode_batch(&inputs)?;
+        self.device.synchronize()?;
         timings.vision_ms += ms(t1.elapsed());
         timings.images_encoded += features.len();
         for ((i, key, _), f) in batch.images.drain(..).zip(features) {
@@ -539,6 +540,9 @@ impl Engine {
         }
         self.text.reset(capacity);
         let logits = self.text.forward(&embeds, &positions, deepstack.as_ref())?;
+        // A GPU runs the kernels after their launch: without the wait its work would
+        // land in the next timer (the first token's read-back), not here.
+        self.device.synchronize()?;
         timings.prefill_ms = ms(t0.elapsed());
         Ok((logits, delta))
     }
