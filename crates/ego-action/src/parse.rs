@@ -5,7 +5,9 @@
 //!   one side is a structured action or the right side starts with `then` or a
 //!   keyword of the table (so `Place the plate on the desk, next to the cup`
 //!   stays one manipulation command). Separators inside double quotes
-//!   (straight or curly) never split.
+//!   (straight or curly) within a phrase never split (`Ask "Left; or right?"`);
+//!   quotes around a whole phrase come off, as around the whole answer, and what
+//!   they held is parsed as a sequence (`Stop; "Say hi; Wave"` is three actions).
 //! - leading phrases (`The next action is`, `Next action:`, `Actions:`, …),
 //!   list markers (`- `, `1. `), leading `then` / `and`, trailing periods,
 //!   any letter case, surrounding white space;
@@ -133,19 +135,19 @@ fn parse_normalized(text: &str, options: &ParseOptions) -> Result<Vec<Parsed>, P
             if p < s {
                 continue;
             }
-            let left = clean(text, s..p);
+            let (left, wrapped) = clean(text, s..p);
             if left.is_empty() {
                 continue;
             }
-            let right = clean(text, p + len..seg.range.end);
+            let (right, _) = clean(text, p + len..seg.range.end);
             if sla_head(&text[left.clone()]).is_some() || starts_action(&text[right], options) {
-                push_phrase(text, left, options, &mut out)?;
+                push_cleaned(text, left, wrapped, options, &mut out)?;
                 s = p + len;
             }
         }
-        let last = clean(text, s..seg.range.end);
+        let (last, wrapped) = clean(text, s..seg.range.end);
         if !last.is_empty() {
-            push_phrase(text, last, options, &mut out)?;
+            push_cleaned(text, last, wrapped, options, &mut out)?;
         }
     }
     if out.is_empty() {
@@ -275,9 +277,40 @@ fn ascii_prefix(bytes: &[u8], prefix: &[u8]) -> bool {
     bytes.len() >= prefix.len() && bytes[..prefix.len()].eq_ignore_ascii_case(prefix)
 }
 
-/// Trims white space, list markers, leading connectives and trailing periods.
-fn clean(text: &str, range: Range<usize>) -> Range<usize> {
+/// A phrase as [`clean`] left it: taken as one phrase or, where quotes around the whole
+/// phrase came off, what they held parsed as a sequence of its own, as the quotes around
+/// a whole answer are. Bare, `Say hi to the boy; Wave` is two actions; it is two inside
+/// such quotes too (`Stop; "Say hi to the boy; Wave"`), so no action's text holds a
+/// separator that its printed form would split at. Quotes inside a phrase (`Ask "Left;
+/// or right?"`) still never split.
+fn push_cleaned(
+    text: &str,
+    span: Range<usize>,
+    wrapped: bool,
+    options: &ParseOptions,
+    out: &mut Vec<Parsed>,
+) -> Result<(), ParseError> {
+    if !wrapped {
+        return push_phrase(text, span, options, out);
+    }
+    let at = span.start;
+    let shift = |r: Range<usize>| r.start + at..r.end + at;
+    let inner = parse_normalized(&text[span.clone()], options).map_err(|e| ParseError {
+        span: shift(e.span),
+        ..e
+    })?;
+    out.extend(inner.into_iter().map(|p| Parsed {
+        span: shift(p.span),
+        ..p
+    }));
+    Ok(())
+}
+
+/// Trims white space, list markers, leading connectives and trailing periods, and quotes
+/// around the whole phrase; also says whether any such quotes came off.
+fn clean(text: &str, range: Range<usize>) -> (Range<usize>, bool) {
     let (mut a, mut b) = (range.start, range.end);
+    let mut wrapped = false;
     loop {
         let before = (a, b);
         let s = &text[a..b];
@@ -296,9 +329,10 @@ fn clean(text: &str, range: Range<usize>) -> Range<usize> {
         if wrapped_in_quotes(&chars) {
             a += chars[0].len_utf8();
             b -= chars[chars.len() - 1].len_utf8();
+            wrapped = true;
         }
         if (a, b) == before {
-            return a..b;
+            return (a..b, wrapped);
         }
     }
 }
@@ -1071,6 +1105,37 @@ mod tests {
         assert_eq!(kind("Pick up the \u{1b}[31mcup"), ParseErrorKind::NotText);
         let e = parse("Pick up the \u{1b}]0;pwned\u{7}").unwrap_err();
         assert!(!e.to_string().contains('\u{1b}'), "{e}");
+    }
+
+    #[test]
+    fn regression_quotes_around_a_phrase_do_not_hide_its_separators() {
+        // Found by the round-trip property in CI: `"Say hi to the boy; "` was one
+        // interaction whose text ended in `;`, and its printed form parsed to another.
+        let a = parse("Stop and no action; \"Say hi to the boy; \"").unwrap();
+        assert_eq!(crate::print(&a), "Stop and no action; Say hi to the boy");
+        let a = parse("Stop and no action; \"Say hi to the boy; Wave to the man\"").unwrap();
+        assert_eq!(a.len(), 3, "{a:?}");
+        assert_eq!(a[2].to_string(), "Wave to the man");
+        // as the same phrases bare, and as quotes around the whole answer
+        let bare = parse("Stop and no action; Say hi to the boy; Wave to the man").unwrap();
+        assert_eq!(a, bare);
+        let spans: Vec<_> = parse_spanned(
+            "Stop; \"Say hi to the boy; Wave to the man\"",
+            &ParseOptions::default(),
+        )
+        .unwrap()
+        .into_iter()
+        .map(|p| p.span)
+        .collect();
+        assert_eq!(spans, [0..4, 7..24, 26..41], "spans point into the input");
+        // a separator in quotes inside a phrase still never splits
+        let a = parse("Stop; Ask \"Left; or right?\"").unwrap();
+        assert_eq!(a.len(), 2);
+        assert_eq!(a[1].to_string(), "Ask \"Left; or right?\"");
+        // an error inside the quotes names its own phrase
+        let e = parse("Stop; \"Say hi to the boy; Fly away\"").unwrap_err();
+        assert_eq!(e.fragment, "Fly away");
+        assert_eq!(e.span, 26..34);
     }
 
     #[test]
