@@ -270,6 +270,16 @@ def transformers_steps(model_dir: Path, msgs, new_tokens: int, repeat: int, devi
 QWEN_EOS = (151645, 151643)
 
 
+def repeats_that_fit(room_s: float, probe_s: float, per_repeat_s: float, asked: int) -> int:
+    """How many repetitions (a cold and a warm step each) a second engine process can run
+    in `room_s`, judged by the probe's: its whole process took `probe_s`, of which one
+    repetition took `per_repeat_s` and the rest was load and warm-up. A fifth of the room
+    is kept back."""
+    fixed_s = probe_s - per_repeat_s
+    fits = int((room_s * 0.8 - fixed_s) / max(per_repeat_s, 1e-3))
+    return max(0, min(asked, fits))
+
+
 def engine_steps(cmd, repeat: int, cpu: bool, budget: Budget, result):
     """The engine's `generate --repeat` report, or None with `engine_error` set. A probe
     with `--repeat 1` first: its step time sets how many repetitions fit the engine's
@@ -287,10 +297,8 @@ def engine_steps(cmd, repeat: int, cpu: bool, budget: Budget, result):
         result["engine_probe"] = probe
         return None
     per_repeat_s = (probe["cold"]["step_ms"]["p50"] + probe["warm"]["step_ms"]["p50"]) / 1e3
-    fixed_s = result["engine_probe_process_s"] - per_repeat_s  # load and warm-up
     room = share - result["engine_probe_process_s"]
-    fits = int((room * 0.8 - fixed_s) / max(per_repeat_s, 1e-3))
-    n = min(repeat, fits)
+    n = repeats_that_fit(room, result["engine_probe_process_s"], per_repeat_s, repeat)
     result["engine_repeat"] = max(n, 1)
     if n < 2:
         result["engine_note"] = f"only the probe fits the budget ({per_repeat_s:.1f} s a repetition)"
