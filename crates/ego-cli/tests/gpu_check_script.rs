@@ -29,11 +29,24 @@ result = {}
 engine = g.engine_steps(cmd, repeat, True, g.Budget(budget), result)
 print(json.dumps({"engine": engine, "result": result}))
 "#;
+    let work = work.path().to_string_lossy().into_owned();
+    python_json(
+        program,
+        &[
+            env!("CARGO_BIN_EXE_egoactor"),
+            &work,
+            &budget_s.to_string(),
+            &repeat.to_string(),
+        ],
+    )
+}
+
+/// What `python3 -c program args…`, run in the repository's root, printed as JSON.
+fn python_json(program: &str, args: &[&str]) -> serde_json::Value {
     let out = Command::new("python3")
         .current_dir(root())
-        .args(["-c", program, env!("CARGO_BIN_EXE_egoactor")])
-        .arg(work.path())
-        .args([budget_s.to_string(), repeat.to_string()])
+        .args(["-c", program])
+        .args(args)
         .output()
         .expect("python3 runs (CI installs it; scripts/gpu_check.py needs only its standard library here)");
     assert!(
@@ -87,17 +100,7 @@ fn the_repetitions_asked_are_cut_to_what_the_budget_holds() {
         "import json, sys; sys.path.insert(0, 'scripts'); import gpu_check as g; \
          print(json.dumps([g.repeats_that_fit(*c) for c in {cases}]))"
     );
-    let out = Command::new("python3")
-        .current_dir(root())
-        .args(["-c", &program])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let fits: Vec<u32> = serde_json::from_slice(&out.stdout).unwrap();
+    let fits: Vec<u32> = serde_json::from_value(python_json(&program, &[])).unwrap();
     // all 20 fit; 0.8 * 30 - 9 = 15 of them; none beside 9 s of load; none at all;
     // a repetition too quick to time: all; 0.8 * 300 - 10 = 230 s holds 4 of 50 s, 3 asked
     assert_eq!(fits, [20, 15, 0, 0, 20, 3]);
