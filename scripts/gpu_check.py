@@ -403,6 +403,11 @@ def main():
     ap.add_argument("--budget-s", type=float, default=540.0,
                     help="seconds the whole check may take (the device call's limit is 600)")
     args = ap.parse_args()
+    # the bounds of the binary's own flags and of one device call
+    if args.repeat is not None and not 1 <= args.repeat <= 1000:
+        ap.error(f"--repeat must be in [1, 1000] (generate's own range), got {args.repeat}")
+    if not (math.isfinite(args.budget_s) and 30 <= args.budget_s <= 3600):
+        ap.error(f"--budget-s must be in [30, 3600] seconds, got {args.budget_s}")
     out = args.out.resolve()
     work = args.work.resolve()  # the engine reads image paths relative to the messages file
     out.mkdir(parents=True, exist_ok=True)

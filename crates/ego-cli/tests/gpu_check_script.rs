@@ -105,3 +105,37 @@ fn the_repetitions_asked_are_cut_to_what_the_budget_holds() {
     // a repetition too quick to time: all; 0.8 * 300 - 10 = 230 s holds 4 of 50 s, 3 asked
     assert_eq!(fits, [20, 15, 0, 0, 20, 3]);
 }
+
+#[test]
+fn out_of_range_options_are_refused_before_anything_runs() {
+    let work = tempfile::tempdir().unwrap();
+    for (flag, value) in [
+        ("--repeat", "0"),
+        ("--repeat", "1001"),
+        ("--budget-s", "-1"),
+        ("--budget-s", "nan"),
+        ("--budget-s", "1e9"),
+    ] {
+        let out = Command::new("python3")
+            .current_dir(root())
+            .args([
+                "scripts/gpu_check.py",
+                "--bin",
+                env!("CARGO_BIN_EXE_egoactor"),
+                "--cpu",
+                "--skip-speed",
+            ])
+            .arg("--out")
+            .arg(work.path())
+            .args([flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+        assert!(
+            !work.path().join("gpu-check.json").exists(),
+            "{flag} {value}: nothing ran"
+        );
+    }
+}
