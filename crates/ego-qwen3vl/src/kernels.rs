@@ -10,7 +10,7 @@
 // as scalar code (measured: a non-inlined loop ran 8 times slower).
 #![allow(clippy::inline_always)]
 
-use candle_core::{CpuStorage, Result, Storage, Tensor};
+use candle_core::{CpuStorage, D, Result, Storage, Tensor};
 use rayon::prelude::*;
 
 /// Elements per rayon task: large enough that a task is microseconds, not nanoseconds.
@@ -180,17 +180,48 @@ pub(crate) fn add_bias(y: &Tensor, bias: &Tensor) -> Result<Tensor> {
     }
 }
 
-/// `silu(gate) · up`, in one pass; candle's ops where this kernel does not apply.
-pub(crate) fn silu_mul(gate: &Tensor, up: &Tensor) -> Result<Tensor> {
-    if gate.shape() == up.shape() {
-        let fused = with_f32(gate, |g| {
-            with_f32(up, |u| zip_map(g, u, |g, u| silu(g) * u))
-        });
-        if let Some(out) = fused.flatten() {
-            return Tensor::from_vec(out, gate.shape(), gate.device());
-        }
+/// The two halves of `t`'s last dimension (a stacked product's two layers).
+pub(crate) fn halves(t: &Tensor) -> Result<(Tensor, Tensor)> {
+    let n = t.dim(D::Minus1)?;
+    if n % 2 != 0 {
+        candle_core::bail!("cannot halve a last dimension of {n}");
     }
-    gate.silu()? * up
+    Ok((
+        t.narrow(D::Minus1, 0, n / 2)?,
+        t.narrow(D::Minus1, n / 2, n / 2)?,
+    ))
+}
+
+/// `silu(gate) · up` of `gate_up`, whose last dimension holds the gate's values and
+/// then the up's ([`halves`]), in one pass; candle's ops where this kernel does not
+/// apply.
+pub(crate) fn silu_mul_halves(gate_up: &Tensor) -> Result<Tensor> {
+    let (gate, up) = halves(gate_up)?;
+    let width = gate.dim(D::Minus1)?;
+    let fused = with_f32(gate_up, |gu| {
+        let mut out = vec![0f32; gu.len() / 2];
+        if let Some(rows) = CHUNK.checked_div(width) {
+            let rows = rows.max(1);
+            out.par_chunks_mut(rows * width)
+                .zip(gu.par_chunks(2 * rows * width))
+                .for_each(|(out, gu)| {
+                    for (o, row) in out.chunks_mut(width).zip(gu.chunks(2 * width)) {
+                        let (g, u) = row.split_at(width);
+                        pulp::Arch::new().dispatch(Zip2 {
+                            out: o,
+                            a: g,
+                            b: u,
+                            f: |g, u| silu(g) * u,
+                        });
+                    }
+                });
+        }
+        out
+    });
+    match fused {
+        Some(out) => Tensor::from_vec(out, gate.shape(), gate_up.device()),
+        None => gate.silu()? * up,
+    }
 }
 
 /// Lanes of the reductions below: independent partial results the compiler can keep in
@@ -303,9 +334,22 @@ mod tests {
         let exact = gelu_erf(&x).unwrap();
         assert!(max_err(&exact, &x.gelu_erf().unwrap()) < 2e-6);
         assert!(max_err(&exact, &gelu) > 1e-4, "the two forms differ");
-        let fused = silu_mul(&x, &y).unwrap();
+        let gate_up = Tensor::cat(&[&x, &y], 1).unwrap();
+        let fused = silu_mul_halves(&gate_up).unwrap();
         let want = (x.silu().unwrap() * &y).unwrap();
+        assert_eq!(fused.dims(), &[70, 1000]);
         assert!(max_err(&fused, &want) < 2e-6);
+        // One row, three dimensions, and a strided view (candle's ops) agree too.
+        let row = gate_up.narrow(0, 3, 1).unwrap().unsqueeze(0).unwrap();
+        let got = silu_mul_halves(&row).unwrap();
+        assert_eq!(got.dims(), &[1, 1, 1000]);
+        assert!(max_err(&got.squeeze(0).unwrap(), &want.narrow(0, 3, 1).unwrap()) < 2e-6);
+        let columns = Tensor::cat(&[&x.t().unwrap(), &y.t().unwrap()], 0).unwrap();
+        let strided = columns.t().unwrap();
+        assert!(!strided.is_contiguous());
+        assert!(max_err(&silu_mul_halves(&strided).unwrap(), &want) < 2e-6);
+        assert!(silu_mul_halves(&x.narrow(1, 0, 999).unwrap()).is_err());
+        assert!(silu_mul_halves(&x.narrow(0, 0, 1).unwrap().narrow(1, 0, 999).unwrap()).is_err());
         // A strided view or another dtype goes through candle.
         let t = x.t().unwrap();
         assert!(max_err(&gelu_pytorch_tanh(&t).unwrap(), &t.gelu().unwrap()) < 1e-6);

@@ -291,9 +291,40 @@ impl Module for Dense {
 
 /// The linear layer `name` (`{name}.weight`, and `{name}.bias` when `bias`).
 pub(crate) fn linear(w: &Weights, name: &str, out: usize, inp: usize, bias: bool) -> Result<Dense> {
-    let weight = w.matrix(&format!("{name}.weight"), &[out, inp])?;
+    stacked_linear(w, &[(name, out)], inp, bias)
+}
+
+/// Linear layers that read the same input, as one: their weights (`(name, outputs)`,
+/// each `{name}.weight`, and `{name}.bias` when `bias`) stacked by outputs, so one
+/// product gives all their outputs side by side, in `parts`' order. A decoded token
+/// then costs one product (one GPU kernel, one split over the CPU's threads) instead
+/// of one per layer.
+pub(crate) fn stacked_linear(
+    w: &Weights,
+    parts: &[(&str, usize)],
+    inp: usize,
+    bias: bool,
+) -> Result<Dense> {
+    let stack = |suffix: &str, get: &dyn Fn(&str, &[usize]) -> Result<Tensor>| -> Result<Tensor> {
+        let tensors = parts
+            .iter()
+            .map(|(name, out)| {
+                let shape = if suffix == "weight" {
+                    vec![*out, inp]
+                } else {
+                    vec![*out]
+                };
+                get(&format!("{name}.{suffix}"), &shape)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(match tensors.as_slice() {
+            [one] => one.clone(),
+            _ => Tensor::cat(&tensors, 0)?,
+        })
+    };
+    let weight = stack("weight", &|n, s| w.matrix(n, s))?;
     let bias = if bias {
-        Some(w.get(&format!("{name}.bias"), &[out])?)
+        Some(stack("bias", &|n, s| w.get(n, s))?)
     } else {
         None
     };
@@ -333,6 +364,45 @@ mod tests {
                 "rows {shape:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_stack_gives_each_layers_outputs_side_by_side() {
+        let dev = Device::Cpu;
+        let dir = std::env::temp_dir().join(format!("ego-stack-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let t = |shape: &[usize], seed: f64| {
+            let n: usize = shape.iter().product();
+            let v: Vec<f32> = (0..n)
+                .map(|i| ((i as f64 * 0.37 + seed).sin()) as f32)
+                .collect();
+            Tensor::from_vec(v, shape, &dev).unwrap()
+        };
+        let named: Vec<(String, Tensor)> = vec![
+            ("a.weight".into(), t(&[3, 4], 0.1)),
+            ("a.bias".into(), t(&[3], 0.2)),
+            ("b.weight".into(), t(&[2, 4], 0.3)),
+            ("b.bias".into(), t(&[2], 0.4)),
+        ];
+        candle_core::safetensors::save(
+            &named.iter().cloned().collect(),
+            dir.join("model.safetensors"),
+        )
+        .unwrap();
+        let w = Weights::open(&dir, None, DType::F32, DType::F32, &dev).unwrap();
+        let stack = stacked_linear(&w, &[("a", 3), ("b", 2)], 4, true).unwrap();
+        let x = t(&[1, 2, 4], 0.5);
+        let got = stack.forward(&x).unwrap();
+        assert_eq!(got.dims(), &[1, 2, 5]);
+        for (name, first, len) in [("a", 0, 3), ("b", 3, 2)] {
+            let one = linear(&w, name, len, 4, true).unwrap().forward(&x).unwrap();
+            let part = got.narrow(2, first, len).unwrap();
+            assert!(max_err(&part, &one) < 1e-6, "{name}");
+        }
+        // A part of the wrong shape is refused by name.
+        let err = stacked_linear(&w, &[("a", 3), ("b", 3)], 4, false).unwrap_err();
+        assert!(err.to_string().contains("b.weight"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -10,16 +10,15 @@ use crate::attention::{Mask, attend};
 use crate::checkpoint::Weights;
 use crate::config::{Config, TextConfig};
 use crate::error::Result;
-use crate::linear::{Dense, linear};
+use crate::linear::{Dense, linear, stacked_linear};
 
 fn rms_norm(w: &Weights, name: &str, dim: usize, eps: f64) -> Result<RmsNorm> {
     Ok(RmsNorm::new(w.get(&format!("{name}.weight"), &[dim])?, eps))
 }
 
 struct Attention {
-    q: Dense,
-    k: Dense,
-    v: Dense,
+    /// `q_proj`, `k_proj` and `v_proj` as one product: their outputs side by side.
+    qkv: Dense,
     o: Dense,
     q_norm: RmsNorm,
     k_norm: RmsNorm,
@@ -32,8 +31,8 @@ struct Layer {
     input_norm: RmsNorm,
     post_norm: RmsNorm,
     attn: Attention,
-    gate: Dense,
-    up: Dense,
+    /// `gate_proj` and `up_proj` as one product: the gate's outputs, then the up's.
+    gate_up: Dense,
     down: Dense,
     act: Activation,
 }
@@ -52,9 +51,16 @@ impl Layer {
                 c.rms_norm_eps,
             )?,
             attn: Attention {
-                q: linear(w, &format!("{p}.self_attn.q_proj"), nh * hd, h, b)?,
-                k: linear(w, &format!("{p}.self_attn.k_proj"), nkv * hd, h, b)?,
-                v: linear(w, &format!("{p}.self_attn.v_proj"), nkv * hd, h, b)?,
+                qkv: stacked_linear(
+                    w,
+                    &[
+                        (&format!("{p}.self_attn.q_proj"), nh * hd),
+                        (&format!("{p}.self_attn.k_proj"), nkv * hd),
+                        (&format!("{p}.self_attn.v_proj"), nkv * hd),
+                    ],
+                    h,
+                    b,
+                )?,
                 o: linear(w, &format!("{p}.self_attn.o_proj"), h, nh * hd, b)?,
                 q_norm: rms_norm(w, &format!("{p}.self_attn.q_norm"), hd, c.rms_norm_eps)?,
                 k_norm: rms_norm(w, &format!("{p}.self_attn.k_norm"), hd, c.rms_norm_eps)?,
@@ -62,17 +68,12 @@ impl Layer {
                 kv_heads: nkv,
                 head_dim: hd,
             },
-            gate: linear(
+            gate_up: stacked_linear(
                 w,
-                &format!("{p}.mlp.gate_proj"),
-                c.intermediate_size,
-                h,
-                false,
-            )?,
-            up: linear(
-                w,
-                &format!("{p}.mlp.up_proj"),
-                c.intermediate_size,
+                &[
+                    (&format!("{p}.mlp.gate_proj"), c.intermediate_size),
+                    (&format!("{p}.mlp.up_proj"), c.intermediate_size),
+                ],
                 h,
                 false,
             )?,
@@ -91,9 +92,16 @@ impl Layer {
         let a = &self.attn;
         let (b, l, _) = x.dims3()?;
         let hx = self.input_norm.forward(x)?;
-        let q = a.q.forward(&hx)?.reshape((b, l, a.heads, a.head_dim))?;
-        let k = a.k.forward(&hx)?.reshape((b, l, a.kv_heads, a.head_dim))?;
-        let v = a.v.forward(&hx)?.reshape((b, l, a.kv_heads, a.head_dim))?;
+        let qkv = a.qkv.forward(&hx)?;
+        let (nq, nkv) = (a.heads * a.head_dim, a.kv_heads * a.head_dim);
+        // For one token the three parts are contiguous views; for more, `reshape` copies.
+        let q = qkv.narrow(2, 0, nq)?.reshape((b, l, a.heads, a.head_dim))?;
+        let k = qkv
+            .narrow(2, nq, nkv)?
+            .reshape((b, l, a.kv_heads, a.head_dim))?;
+        let v = qkv
+            .narrow(2, nq + nkv, nkv)?
+            .reshape((b, l, a.kv_heads, a.head_dim))?;
         let q = a.q_norm.forward(&q)?.transpose(1, 2)?.contiguous()?;
         let k = a.k_norm.forward(&k)?.transpose(1, 2)?.contiguous()?;
         let v = v.transpose(1, 2)?.contiguous()?;
@@ -120,11 +128,13 @@ impl Layer {
         let o = o.transpose(1, 2)?.reshape((b, l, a.heads * a.head_dim))?;
         let x = crate::kernels::add(x, &a.o.forward(&o)?)?;
         let hx = self.post_norm.forward(&x)?;
-        let gate = self.gate.forward(&hx)?;
-        let up = self.up.forward(&hx)?;
+        let gate_up = self.gate_up.forward(&hx)?;
         let m = self.down.forward(&match self.act {
-            Activation::Silu => crate::kernels::silu_mul(&gate, &up)?,
-            act => (act.forward(&gate)? * up)?,
+            Activation::Silu => crate::kernels::silu_mul_halves(&gate_up)?,
+            act => {
+                let (gate, up) = crate::kernels::halves(&gate_up)?;
+                (act.forward(&gate)? * up)?
+            }
         })?;
         Ok(crate::kernels::add(&x, &m)?)
     }
