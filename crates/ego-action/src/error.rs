@@ -129,6 +129,13 @@ pub enum ParseErrorKind {
         /// The limit, bytes ([`crate::ParseOptions::max_input_bytes`]).
         limit: usize,
     },
+    /// One phrase between hard separators with more `, ` and ` and ` separators than
+    /// the parser weighs ([`crate::MAX_SOFT_SEPARATORS`]): not an answer, and
+    /// each one costs a look at the rest of the phrase.
+    TooManySeparators {
+        /// The limit.
+        limit: usize,
+    },
 }
 
 impl fmt::Display for ParseErrorKind {
@@ -170,6 +177,10 @@ impl fmt::Display for ParseErrorKind {
                     "model output of {len} bytes beyond the limit of {limit} bytes"
                 )
             }
+            ParseErrorKind::TooManySeparators { limit } => write!(
+                f,
+                "more than {limit} `, ` and ` and ` separators in one phrase"
+            ),
         }
     }
 }

@@ -212,7 +212,17 @@ impl KeywordTable {
     /// are left out so that `Pick up the cup and place it on the desk` stays
     /// one command).
     pub(crate) fn starts_any(&self, phrase: &str) -> bool {
-        let n = normalize(phrase);
+        // Only the phrase's start can match: normalise no more of it than the longest
+        // keyword and the character after it (a phrase may be the rest of an answer).
+        let longest = self
+            .stop
+            .iter()
+            .map(String::len)
+            .chain(self.speech.iter().map(|k| k.keyword.len()))
+            .chain(self.preset.iter().map(|k| k.keyword.len()))
+            .max()
+            .unwrap_or(0);
+        let n = normalize_prefix(phrase, longest + 1);
         self.stop.iter().any(|k| starts_with_word(&n, k))
             || self.speech.iter().any(|k| starts_with_word(&n, &k.keyword))
             || self.preset.iter().any(|k| starts_with_word(&n, &k.keyword))
@@ -264,6 +274,22 @@ pub(crate) fn normalize(s: &str) -> String {
             out.push(' ');
         }
         out.push_str(&w.to_ascii_lowercase());
+    }
+    out
+}
+
+/// [`normalize`] of the words of `s` up to the first that ends at or past `min_len`
+/// bytes of the result: the same start as the whole.
+fn normalize_prefix(s: &str, min_len: usize) -> String {
+    let mut out = String::new();
+    for w in s.split_whitespace() {
+        if !out.is_empty() {
+            out.push(' ');
+        }
+        out.push_str(&w.to_ascii_lowercase());
+        if out.len() >= min_len {
+            break;
+        }
     }
     out
 }

@@ -37,4 +37,6 @@ pub use self::f1::{is_letter_or_digit, tokens, unigram_f1};
 pub use self::keywords::{KeywordTable, PresetKeyword, SpeechKeyword};
 pub use self::motion::{Axis, Motion, MotionKind};
 pub use self::normalize::escape_controls;
-pub use self::parse::{ParseOptions, Parsed, parse, parse_spanned, parse_with};
+pub use self::parse::{
+    MAX_SOFT_SEPARATORS, ParseOptions, Parsed, parse, parse_spanned, parse_with,
+};

@@ -111,6 +111,23 @@ fn is_invisible(c: char) -> bool {
         | '\u{feff}' | '\u{ffa0}' | '\u{e0000}'..='\u{e007f}' | '\u{e0100}'..='\u{e01ef}')
 }
 
+/// Look-alikes of the degree sign: the ordinal `º`, superscript zero `⁰`, ring above `˚`
+/// and ring operator `∘`. They become `°` before NFKC, which would make `30⁰` read `300`.
+fn degree_sign(c: char) -> char {
+    match c {
+        '\u{ba}' | '\u{2070}' | '\u{2da}' | '\u{2218}' => '\u{b0}',
+        c => c,
+    }
+}
+
+/// Superscript and subscript digits and signs (`²`, `₃`, `⁺`) other than `⁰`: NFKC would
+/// make them plain characters glued to what stands before them, `2²` reading `22`, so a
+/// magnitude written with one would change. They stay as they are (and do not read as a
+/// number).
+fn keeps_its_form(c: char) -> bool {
+    matches!(c, '\u{b2}' | '\u{b3}' | '\u{b9}' | '\u{2071}'..='\u{209f}')
+}
+
 /// Characters after dropping invisibles and NFKC, each with its origin.
 fn unicode_units(original: &str) -> Vec<(char, Range<usize>)> {
     let mut out = Vec::with_capacity(original.len());
@@ -126,7 +143,14 @@ fn unicode_units(original: &str) -> Vec<(char, Range<usize>)> {
         if is_invisible(c) {
             continue;
         }
-        let c = if c == '\u{ba}' { '\u{b0}' } else { c };
+        let c = degree_sign(c);
+        if keeps_its_form(c) {
+            if !group.is_empty() {
+                flush(&mut group, group_start..i, &mut out);
+            }
+            out.push((c, i..i + c.len_utf8()));
+            continue;
+        }
         if canonical_combining_class(c) == 0 && !group.is_empty() {
             flush(&mut group, group_start..i, &mut out);
         }
@@ -210,8 +234,8 @@ fn strip_wrapping_quotes(units: Vec<(char, Range<usize>)>) -> Vec<(char, Range<u
     let (Some(a), Some(b)) = (first, last) else {
         return units;
     };
-    let chars: Vec<char> = units[a..=b].iter().map(|u| u.0).collect();
-    if wrapped_in_quotes(&chars) {
+    let text: String = units[a..=b].iter().map(|u| u.0).collect();
+    if wrapped_in_quotes(&text) {
         let mut units = units;
         units.remove(b);
         units.remove(a);
@@ -220,20 +244,18 @@ fn strip_wrapping_quotes(units: Vec<(char, Range<usize>)>) -> Vec<(char, Range<u
     units
 }
 
-/// Whether `chars` is one quoted string: it opens with a quote and the first
+/// Whether `text` is one quoted string: it opens with a quote and the first
 /// quote that closes it is its last character.
-pub(crate) fn wrapped_in_quotes(chars: &[char]) -> bool {
-    let (Some(&open), Some(&close)) = (chars.first(), chars.last()) else {
+pub(crate) fn wrapped_in_quotes(text: &str) -> bool {
+    let mut chars = text.chars();
+    let (Some(open), Some(close)) = (chars.next(), chars.next_back()) else {
         return false;
     };
-    if chars.len() < 2 {
-        return false;
-    }
     let double = |c: char| matches!(c, '"' | '\u{201c}' | '\u{201d}');
     let single = |c: char| matches!(c, '\'' | '\u{2018}' | '\u{2019}');
     if double(open) && double(close) {
         // The first double quote after the opening one must be the closing one.
-        return chars[1..chars.len() - 1].iter().all(|&c| !double(c));
+        return chars.all(|c| !double(c));
     }
     // Apostrophes are common inside (`the man's cup`): only the ends count.
     single(open) && single(close)

@@ -212,6 +212,11 @@ fn skip_lead_phrases(text: &str) -> usize {
     }
 }
 
+/// Most `, ` and ` and ` separators weighed in one phrase between hard separators. Each
+/// one is weighed by a look at the rest of the phrase, so a phrase of thousands (a model
+/// repeating `, ` to its token limit) would cost seconds; an answer has a few.
+pub const MAX_SOFT_SEPARATORS: usize = 256;
+
 struct HardSegment {
     range: Range<usize>,
     /// Candidate soft separators: (byte position, length).
@@ -251,10 +256,24 @@ fn split_hard(text: &str, start: usize) -> Result<Vec<HardSegment>, ParseError> 
                 seg_start = i;
                 continue;
             }
-            if ascii_prefix(&bytes[i..], b", ") {
-                soft.push((i, 2));
+            let len = if ascii_prefix(&bytes[i..], b", ") {
+                2
             } else if ascii_prefix(&bytes[i..], b" and ") {
-                soft.push((i, 5));
+                5
+            } else {
+                0
+            };
+            if len > 0 {
+                if soft.len() == MAX_SOFT_SEPARATORS {
+                    return Err(error(
+                        text,
+                        seg_start..i + len,
+                        ParseErrorKind::TooManySeparators {
+                            limit: MAX_SOFT_SEPARATORS,
+                        },
+                    ));
+                }
+                soft.push((i, len));
             }
         }
         i += c.len_utf8();
@@ -323,12 +342,17 @@ fn clean(text: &str, range: Range<usize>) -> (Range<usize>, bool) {
         if let Some(stripped) = strip_lead(s) {
             a = b - stripped.len();
         }
+        // Trailing periods, commas and white space in any mix, at once: one layer a
+        // pass made a long run of ` ,` cost a pass per character.
         let s = &text[a..b];
-        b = a + s.trim_end_matches(['.', ',']).len();
-        let chars: Vec<char> = text[a..b].chars().collect();
-        if wrapped_in_quotes(&chars) {
-            a += chars[0].len_utf8();
-            b -= chars[chars.len() - 1].len_utf8();
+        b = a + s
+            .trim_end_matches(|c: char| c.is_whitespace() || c == '.' || c == ',')
+            .len();
+        let s = &text[a..b];
+        if wrapped_in_quotes(s) {
+            let (open, close) = (s.chars().next(), s.chars().next_back());
+            a += open.map_or(0, char::len_utf8);
+            b -= close.map_or(0, char::len_utf8);
             wrapped = true;
         }
         if (a, b) == before {
@@ -1182,5 +1206,73 @@ mod tests {
         let parsed = parse_spanned(text, &ParseOptions::default()).unwrap();
         assert_eq!(&text[parsed[0].span.clone()], "Turn left 20 degrees");
         assert_eq!(&text[parsed[1].span.clone()], "Move forward 0.6 m");
+    }
+
+    #[test]
+    fn regression_look_alike_degree_signs_add_no_digit() {
+        // NFKC makes the superscript zero a `0`: `30⁰` read 300 degrees.
+        for sign in ["\u{2070}", "\u{ba}", "\u{2da}", "\u{2218}", "\u{b0}"] {
+            assert_eq!(
+                p(&format!("Turn left 30{sign}")),
+                "Turn left 30.0 degrees",
+                "{sign}"
+            );
+            assert_eq!(
+                p(&format!("Turn right 9 {sign}")),
+                "Turn right 9.0 degrees",
+                "{sign}"
+            );
+        }
+        // Read as the degree sign itself is (here: refused, not 100 degrees).
+        assert_eq!(
+            parse("Look up 10\u{2070} degrees").map_err(|e| e.kind),
+            parse("Look up 10\u{b0} degrees").map_err(|e| e.kind)
+        );
+        // Other superscript and subscript digits never join a magnitude's digits.
+        for glued in [
+            "Move forward 2\u{b2} m",
+            "Turn left 3\u{2074}\u{2075} degrees",
+            "Turn left 1\u{2081}0 degrees",
+        ] {
+            assert!(
+                parse(glued).is_err(),
+                "{glued} parsed as {:?}",
+                parse(glued)
+            );
+        }
+        // Fullwidth digits are still digits.
+        assert_eq!(
+            p("Turn left \u{ff13}\u{ff10}\u{b0}"),
+            "Turn left 30.0 degrees"
+        );
+        // In a natural action they are kept as written.
+        assert_eq!(
+            p("Pick up the H\u{2082}O bottle"),
+            "Pick up the H\u{2082}O bottle"
+        );
+    }
+
+    #[test]
+    fn regression_a_run_of_separators_is_refused_not_weighed_for_ever() {
+        let at_limit = format!("Pick up a{}", " ,".repeat(MAX_SOFT_SEPARATORS));
+        assert_eq!(p(&at_limit), "Pick up a");
+        let over = format!("Pick up a{}", " ,".repeat(30_000));
+        assert_eq!(
+            kind(&over),
+            ParseErrorKind::TooManySeparators {
+                limit: MAX_SOFT_SEPARATORS
+            }
+        );
+        let e = parse(&over).unwrap_err();
+        assert_eq!(e.span.start, 0, "the phrase's start");
+        assert!(e.to_string().contains("separators"), "{e}");
+        // Without separators a long tail of periods and spaces comes off at once.
+        assert_eq!(
+            p(&format!("Pick up the cup{}", " .".repeat(30_000))),
+            "Pick up the cup"
+        );
+        // Many hard separators are many phrases, not a refusal.
+        let many = "Stop; ".repeat(1000);
+        assert_eq!(parse(&many).unwrap().len(), 1000);
     }
 }

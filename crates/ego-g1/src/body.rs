@@ -135,6 +135,23 @@ pub struct G1Body {
     tilt: Option<Tilt>,
 }
 
+/// Whether a body is armed, read where it is needed (see [`G1Body::arming`]).
+#[derive(Debug, Clone)]
+pub struct Arming(Arc<AtomicBool>);
+
+impl Arming {
+    /// Whether the body is armed now.
+    pub fn is_armed(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// Arming fixed on: for skills with no [`G1Body`] to follow (a test bench with the
+    /// robot on its gantry, the tests).
+    pub fn always() -> Arming {
+        Arming(Arc::new(AtomicBool::new(true)))
+    }
+}
+
 impl G1Body {
     /// A disarmed body. Raising its stop handle sends StopMove at once from the
     /// raising thread's side (without waiting for the executor).
@@ -225,6 +242,13 @@ impl G1Body {
     /// Whether motion commands are accepted.
     pub fn is_armed(&self) -> bool {
         self.armed.load(Ordering::SeqCst)
+    }
+
+    /// The body's arming as its skills see it: armed by [`G1Body::enable`], disarmed
+    /// by a fault, a tilt or [`G1Body::disarm`]. [`crate::G1Skills`] moves no arm
+    /// without it.
+    pub fn arming(&self) -> Arming {
+        Arming(Arc::clone(&self.armed))
     }
 
     /// Arms the body after checking that the robot answers and is in a

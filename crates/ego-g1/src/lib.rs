@@ -29,7 +29,7 @@ mod v4l2cam;
 pub use self::api::{Loco, RpcRequest, arm_action, tts};
 pub use self::arm::{ArmHand, Gr00tManipulator, RecordingArm};
 pub use self::arm_sdk::{ArmConfig, G1ArmHand};
-pub use self::body::{BodyConfig, DEFAULT_WALKING_FSM, G1Body};
+pub use self::body::{Arming, BodyConfig, DEFAULT_WALKING_FSM, G1Body};
 pub use self::camera::ImageServerCamera;
 pub use self::dds::{DdsRpc, Request, Response};
 pub use self::error::{Error, Result};

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use ego_action::{Interaction, Manipulation, Speech};
 use ego_runtime::{SkillOutcome, Skills};
 
+use crate::body::Arming;
 use crate::presets::PresetTable;
 use crate::rpc::{Rpc, call_ok};
 use crate::speech::Speaker;
@@ -29,16 +30,20 @@ pub struct G1Skills {
     presets: PresetTable,
     manipulator: Option<Box<dyn Manipulator>>,
     timeout_s: f64,
+    arming: Arming,
 }
 
 impl G1Skills {
-    /// Skills whose presets go through `rpc`, waiting up to `timeout_s` per reply.
+    /// Skills whose presets go through `rpc`, waiting up to `timeout_s` per reply. Presets
+    /// and manipulation move the arms, so they run only while `arming` says the body is
+    /// armed (the body's own, [`crate::G1Body::arming`]); speech always runs.
     pub fn new(
         rpc: Arc<dyn Rpc>,
         clock: Arc<dyn Clock>,
         speaker: Box<dyn Speaker>,
         presets: PresetTable,
         timeout_s: f64,
+        arming: Arming,
     ) -> G1Skills {
         G1Skills {
             rpc,
@@ -47,7 +52,17 @@ impl G1Skills {
             presets,
             manipulator: None,
             timeout_s,
+            arming,
         }
+    }
+
+    /// Why an arm motion is refused now, if it is.
+    fn disarmed(&self, what: &str) -> Option<SkillOutcome> {
+        (!self.arming.is_armed()).then(|| {
+            SkillOutcome::failed(format!(
+                "{what} refused: the body is disarmed (no --enable, or a fault disarmed it)"
+            ))
+        })
     }
 
     /// Adds the manipulation policy.
@@ -81,6 +96,11 @@ impl Skills for G1Skills {
                 "no G1 preset mapped for `{preset}` ({text})"
             )));
         };
+        // Checked once, before the first request: a preset that has begun runs to its
+        // end, whose request puts the arm back down (release, 99).
+        if let Some(refused) = self.disarmed(&format!("preset `{preset}`")) {
+            return Ok(refused);
+        }
         for step in steps {
             if let Err(e) = call_ok(self.rpc.as_ref(), &step.request(), self.timeout_s) {
                 return Ok(SkillOutcome::failed(format!("preset `{preset}`: {e}")));
@@ -94,6 +114,9 @@ impl Skills for G1Skills {
     }
 
     fn manipulate(&mut self, manipulation: &Manipulation) -> ego_runtime::Result<SkillOutcome> {
+        if let Some(refused) = self.disarmed(&format!("`{}`", manipulation.text())) {
+            return Ok(refused);
+        }
         match &mut self.manipulator {
             Some(m) => Ok(m
                 .run(manipulation.text())

@@ -61,6 +61,7 @@ fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
         Box::new(Mute),
         PresetTable::default(),
         0.5,
+        ego_g1::Arming::always(),
     )
     .with_manipulator(Box::new(m));
     let o = skills

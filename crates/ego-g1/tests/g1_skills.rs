@@ -21,6 +21,7 @@ fn skills(rec: &Recorder, clock: &ManualClock, voice: bool) -> G1Skills {
         speaker,
         PresetTable::default(),
         0.5,
+        ego_g1::Arming::always(),
     )
 }
 
@@ -133,6 +134,7 @@ fn espeak_ng_writes_speech_length_audio() {
         Box::new(Espeak::new().to_wav_dir(dir.path().to_path_buf())),
         PresetTable::default(),
         0.5,
+        ego_g1::Arming::always(),
     );
     let o = s
         .speak(&ego_action::Speech::new("ask", "Excuse me, where is the bathroom?").unwrap())
@@ -206,4 +208,48 @@ fn regression_speech_is_bounded_in_length_and_time() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("timeout_s must be a positive number"), "{e}");
+}
+
+#[test]
+fn a_disarmed_body_moves_no_arm_but_still_speaks() {
+    let (rec, clock) = (Recorder::new(), ManualClock::new());
+    let mut body = ego_g1::G1Body::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        Box::new(ego_g1::NoHead),
+        ego_g1::BodyConfig::default(),
+    )
+    .unwrap();
+    let mut s = G1Skills::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        Box::new(VoiceService::new(Arc::new(rec.clone()), 0, 0.5)),
+        PresetTable::default(),
+        0.5,
+        body.arming(),
+    );
+    let o = s.interact(&interaction("Shake hands with her")).unwrap();
+    assert!(!o.success && o.reason.contains("disarmed"), "{o:?}");
+    let o = s.manipulate(&manipulation("Pick up the cup")).unwrap();
+    assert!(!o.success && o.reason.contains("disarmed"), "{o:?}");
+    assert!(rec.sent().is_empty(), "no request: {:?}", rec.sent());
+    let o = s
+        .speak(&ego_action::Speech::new("ask", "Where is the door?").unwrap())
+        .unwrap();
+    assert!(o.success, "{o:?}");
+    assert!(rec.sent().iter().all(|r| r.service == "voice"));
+    // Enabled, the same preset runs; disarmed again (a fault, the end), it is refused.
+    body.enable().unwrap();
+    let before = rec.sent().len();
+    assert!(
+        s.interact(&interaction("Say hi to the boy"))
+            .unwrap()
+            .success
+    );
+    assert!(rec.sent()[before..].iter().any(|r| r.service == "arm"));
+    body.disarm().unwrap();
+    let before = rec.sent().len();
+    let o = s.interact(&interaction("Say hi to the boy")).unwrap();
+    assert!(!o.success, "{o:?}");
+    assert!(rec.sent()[before..].iter().all(|r| r.service != "arm"));
 }

@@ -30,6 +30,9 @@ pub struct AgentConfig {
     pub decide_timeout_s: f64,
     /// The oldest camera frame the agent acts on, seconds.
     pub max_frame_age_s: f64,
+    /// The oldest decision the agent acts on, seconds from its frame's capture to the
+    /// decision's arrival: a slow answer is about a world that has moved on.
+    pub max_decision_age_s: f64,
     /// The executor.
     pub executor: ExecutorConfig,
 }
@@ -40,6 +43,7 @@ impl Default for AgentConfig {
             max_steps: 40,
             decide_timeout_s: 30.0,
             max_frame_age_s: 1.0,
+            max_decision_age_s: 5.0,
             executor: ExecutorConfig::default(),
         }
     }
@@ -248,6 +252,12 @@ impl Agent {
     pub fn new(config: AgentConfig, policy: Box<dyn Policy + Send>) -> Result<Agent> {
         check_range("decide_timeout_s", config.decide_timeout_s, 0.001, 86_400.0)?;
         check_range("max_frame_age_s", config.max_frame_age_s, 0.001, 3_600.0)?;
+        check_range(
+            "max_decision_age_s",
+            config.max_decision_age_s,
+            0.001,
+            86_400.0,
+        )?;
         if !(1..=100_000).contains(&config.max_steps) {
             return Err(Error::OutOfRange {
                 field: "max_steps",
@@ -461,6 +471,15 @@ impl Agent {
         rec.timings.decide_ms = ms(t.elapsed());
         let decision = decision.map_err(|cause| (Box::new(rec.clone()), cause))?;
         rec.raw.clone_from(&decision.raw);
+        let age = io.body.now() - frame.t;
+        if age > self.config.max_decision_age_s {
+            let e = Error::StaleDecision {
+                frame_id: frame.id,
+                age_s: age,
+                limit_s: self.config.max_decision_age_s,
+            };
+            return Err(fault(&rec, &e));
+        }
         let actions: Vec<Action> = match decision.parsed {
             Ok(a) => a,
             Err(e) => {
@@ -708,6 +727,74 @@ mod tests {
             r.end
         );
         assert!(body.commands.is_empty());
+    }
+
+    /// Answers `Move forward 1 m` after `think_s` seconds of the shared clock.
+    struct SlowPolicy {
+        clock: Arc<Mutex<f64>>,
+        think_s: f64,
+    }
+
+    impl Policy for SlowPolicy {
+        fn model(&self) -> &'static str {
+            "slow"
+        }
+        fn decide(&mut self, _sample: &Sample) -> ego_policy::Result<Decision> {
+            *self.clock.lock().unwrap() += self.think_s;
+            Ok(Decision::from_text(
+                "slow",
+                "Move forward 1 m",
+                Duration::ZERO,
+                Duration::ZERO,
+                1,
+            ))
+        }
+    }
+
+    #[test]
+    fn a_decision_that_comes_too_long_after_its_frame_never_moves_the_robot() {
+        for (think_s, moves) in [(4.9, true), (5.1, false)] {
+            let clock = Arc::new(Mutex::new(0.0));
+            let mut body = RecordingBody {
+                clock: Arc::clone(&clock),
+                ..RecordingBody::default()
+            };
+            let mut camera = ClockCamera {
+                clock: Arc::clone(&clock),
+                next_id: 0,
+                lag_s: 0.0,
+            };
+            let config = AgentConfig {
+                max_steps: 1,
+                ..AgentConfig::default()
+            };
+            let policy = SlowPolicy { clock, think_s };
+            let mut agent = Agent::new(config, Box::new(policy)).unwrap();
+            let r = agent.run(
+                "Walk to the door",
+                7,
+                &mut AgentIo {
+                    body: &mut body,
+                    camera: &mut camera,
+                    skills: &mut RecordingSkills::default(),
+                },
+                &mut |_| {},
+            );
+            assert_eq!(!body.commands.is_empty(), moves, "{think_s} s: {:?}", r.end);
+            if !moves {
+                assert!(
+                    matches!(&r.end, StopCause::Fault(e) if e.contains("stale decision")),
+                    "{:?}",
+                    r.end
+                );
+                assert_eq!(r.steps[0].raw, "Move forward 1 m", "the answer is recorded");
+            }
+        }
+        let bad = AgentConfig {
+            max_decision_age_s: f64::NAN,
+            ..AgentConfig::default()
+        };
+        assert!(Agent::new(bad, Box::new(HangingPolicy)).is_err());
     }
 
     #[test]

@@ -41,6 +41,18 @@ pub enum Error {
         /// The limit, seconds.
         limit_s: f64,
     },
+    /// A decision that came too long after its frame to act on.
+    #[error(
+        "stale decision on camera frame {frame_id}: it came {age_s:.3} s after the frame (limit {limit_s:.3} s)"
+    )]
+    StaleDecision {
+        /// The frame it decided on.
+        frame_id: u64,
+        /// Seconds from the frame to the decision.
+        age_s: f64,
+        /// The limit, seconds.
+        limit_s: f64,
+    },
     /// A setting outside its range.
     #[error("{field} = {value} is outside its range [{min}, {max}]")]
     OutOfRange {

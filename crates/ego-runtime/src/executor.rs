@@ -178,10 +178,13 @@ impl Executor {
             .unwrap_or(StopCause::PlanDone);
         tracing::debug!(%cause, commands = report.commands, "plan ended, body stopped");
         let stopped = drive.body.stop(&cause);
-        if stop.is_raised() && report.preempted.is_none() {
-            report.preempted = Some(cause);
+        // Taken in one step: a raise between a check and a clear would be lost, and the
+        // episode would go on past it.
+        if let Some(raised) = stop.take()
+            && report.preempted.is_none()
+        {
+            report.preempted = Some(raised);
         }
-        stop.clear();
         result?;
         stopped?;
         Ok(report)
@@ -221,6 +224,11 @@ impl Executor {
                 }
                 PlanStep::Nla(action) => {
                     if !self.settle(drive, stop, report)? {
+                        return Ok(());
+                    }
+                    // A body already at rest sends nothing in `settle`, so a stop raised
+                    // since the last command is seen here, before any skill starts.
+                    if stop.is_raised() {
                         return Ok(());
                     }
                     // The body is at rest; a skill (a manipulation policy) may take far
@@ -477,6 +485,56 @@ mod tests {
         assert_eq!(body.stops, [StopCause::Requested("operator".into())]);
         assert_eq!(body.commands.len(), 3);
         assert!(skills.0.is_empty());
+    }
+
+    /// Skills that raise the body's stop during the first one (an operator pressing
+    /// stop while the robot speaks).
+    struct RaisingSkills {
+        done: RecordingSkills,
+        handle: StopHandle,
+    }
+
+    impl Skills for RaisingSkills {
+        fn speak(&mut self, s: &ego_action::Speech) -> Result<crate::SkillOutcome> {
+            self.handle.raise(StopCause::Requested("operator".into()));
+            self.done.speak(s)
+        }
+        fn interact(&mut self, i: &ego_action::Interaction) -> Result<crate::SkillOutcome> {
+            self.done.interact(i)
+        }
+        fn manipulate(&mut self, m: &ego_action::Manipulation) -> Result<crate::SkillOutcome> {
+            self.done.manipulate(m)
+        }
+    }
+
+    #[test]
+    fn a_stop_raised_while_the_body_rests_keeps_the_next_skill_from_starting() {
+        let mut body = RecordingBody::default();
+        let mut skills = RaisingSkills {
+            done: RecordingSkills::default(),
+            handle: body.stop_handle(),
+        };
+        let mut ex = Executor::new(ExecutorConfig::default()).unwrap();
+        let watchdog = ex.watchdog(body.stop_handle());
+        let actions = ego_action::parse("Ask \"Where?\"; Say hi to the man").unwrap();
+        let r = ex
+            .execute(
+                &actions,
+                &mut Drive {
+                    body: &mut body,
+                    skills: &mut skills,
+                    watchdog: &watchdog,
+                },
+            )
+            .unwrap();
+        assert_eq!(
+            skills.done.0,
+            ["speak ask Where?"],
+            "no preset after the stop"
+        );
+        assert_eq!(r.preempted, Some(StopCause::Requested("operator".into())));
+        assert_eq!(body.stops, [StopCause::Requested("operator".into())]);
+        assert!(!body.handle.is_raised(), "taken for the next plan");
     }
 
     #[test]

@@ -89,8 +89,9 @@ impl StopHandle {
             if c.is_none() {
                 *c = Some(cause);
             }
+            // Under the lock: [`StopHandle::take`] sees the flag and its cause together.
+            self.raised.store(true, Ordering::SeqCst);
         }
-        self.raised.store(true, Ordering::SeqCst);
         if let Some(f) = &self.on_raise {
             f();
         }
@@ -114,7 +115,62 @@ impl StopHandle {
 
     /// Lowers the flag (the executor does, before a new plan).
     pub fn clear(&self) {
-        self.raised.store(false, Ordering::SeqCst);
-        *self.cause.lock().unwrap_or_else(PoisonError::into_inner) = None;
+        self.take();
+    }
+
+    /// Lowers the flag and returns why it was raised, in one step: a raise that comes
+    /// while this runs is either taken here or stays raised, never lost.
+    pub fn take(&self) -> Option<StopCause> {
+        let mut cause = self.cause.lock().unwrap_or_else(PoisonError::into_inner);
+        if self.raised.swap(false, Ordering::SeqCst) {
+            cause.take()
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn take_lowers_the_flag_and_hands_over_the_first_cause() {
+        let h = StopHandle::new();
+        assert_eq!(h.take(), None);
+        h.raise(StopCause::Watchdog);
+        h.raise(StopCause::Requested("later".into()));
+        assert!(h.is_raised());
+        assert_eq!(h.take(), Some(StopCause::Watchdog));
+        assert!(!h.is_raised());
+        assert_eq!(h.cause(), None);
+        assert_eq!(h.take(), None);
+    }
+
+    #[test]
+    fn a_raise_racing_a_take_is_taken_or_stays_raised() {
+        for round in 0..500 {
+            let h = StopHandle::new();
+            let raiser = {
+                let h = h.clone();
+                std::thread::spawn(move || {
+                    for _ in 0..round % 7 {
+                        std::hint::spin_loop();
+                    }
+                    h.raise(StopCause::Requested(format!("round {round}")));
+                })
+            };
+            let mut taken = Vec::new();
+            while !raiser.is_finished() {
+                taken.extend(h.take());
+            }
+            raiser.join().unwrap();
+            taken.extend(h.take());
+            assert_eq!(
+                taken,
+                [StopCause::Requested(format!("round {round}"))],
+                "round {round}: the raise is seen exactly once, with its cause"
+            );
+        }
     }
 }

@@ -48,8 +48,10 @@ impl Body for RecordingBody {
             });
         }
         self.odo.pose_in_odom = self.odo.pose_in_odom.advanced(s.vx, s.vy, s.wz, s.duration);
-        self.odo.t += s.duration;
-        *self.clock.lock().unwrap() = self.odo.t;
+        // The shared clock leads: whatever else moved it (a slow policy) counts too.
+        let mut clock = self.clock.lock().unwrap();
+        *clock += s.duration;
+        self.odo.t = *clock;
         Ok(CommandOutcome {
             executed_s: s.duration,
             ..CommandOutcome::default()
@@ -66,7 +68,7 @@ impl Body for RecordingBody {
         self.handle.clone()
     }
     fn now(&self) -> f64 {
-        self.odo.t
+        *self.clock.lock().unwrap()
     }
 }
 

@@ -152,6 +152,11 @@ pub struct AgentArgs {
     /// Actuation noise of the simulated body: off or paper (about 5 cm and 5 degrees).
     #[arg(long, default_value = "off")]
     pub noise: String,
+    /// The oldest decision acted on, seconds from its camera frame to its answer; an
+    /// older one stops the body and ends the episode (a simulated episode's clock
+    /// stands still while the policy thinks).
+    #[arg(long, default_value_t = 5.0, value_parser = in_range(0.001, 86_400.0))]
+    pub max_decision_age: f64,
     #[command(flatten)]
     pub budget: BudgetArgs,
 }
@@ -192,6 +197,7 @@ impl AgentArgs {
         let mut c = AgentConfig {
             max_steps: self.max_steps,
             decide_timeout_s,
+            max_decision_age_s: self.max_decision_age,
             ..AgentConfig::default()
         };
         c.executor.planner.mode = self.motion.parse::<MotionMode>()?;

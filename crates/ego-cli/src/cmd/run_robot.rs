@@ -195,6 +195,7 @@ impl RobotArgs {
         Ok(AgentConfig {
             max_steps: agent.max_steps,
             decide_timeout_s,
+            max_decision_age_s: asked.max_decision_age_s,
             executor,
             ..AgentConfig::default()
         })
@@ -236,6 +237,7 @@ impl RobotArgs {
             self.speaker(&rpc, true)?,
             self.presets()?,
             1.0,
+            body.arming(),
         );
         let config = self.agent_config(agent, 30.0)?;
         let mut ex = Executor::new(config.executor)?;
@@ -316,6 +318,7 @@ impl RobotArgs {
             self.speaker(&rpc, false)?,
             self.presets()?,
             1.0,
+            body.arming(),
         );
         match &self.gr00t {
             // Disarmed means the arms too: nothing is sent on rt/arm_sdk without --enable.
