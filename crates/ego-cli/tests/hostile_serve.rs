@@ -389,3 +389,27 @@ fn foreign_protocol_lines_get_an_answer() {
     let (status, _, _) = server.post(NORMAL);
     assert_eq!(status, 200);
 }
+
+#[test]
+fn regression_an_idle_http2_connection_is_closed_at_the_header_timeout() {
+    // hyper's header timeout is HTTP/1's: an HTTP/2 connection that sent its preface and
+    // no request kept its slot for the connection's whole lifetime (10 minutes), and
+    // --max-connections of them locked every other client out.
+    let server = Server::start(&["--header-timeout", "1", "--max-connections", "2"]);
+    let t0 = Instant::now();
+    let mut idle: Vec<TcpStream> = (0..2)
+        .map(|_| {
+            let mut s = server.connect(Duration::from_secs(8));
+            s.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
+                .unwrap();
+            s
+        })
+        .collect();
+    for (i, s) in idle.iter_mut().enumerate() {
+        read_until_closed(s)
+            .unwrap_or_else(|e| panic!("idle HTTP/2 connection {i} still open after 8 s: {e}"));
+    }
+    assert!(t0.elapsed() < Duration::from_secs(8), "{:?}", t0.elapsed());
+    let (status, _, _) = server.post(NORMAL);
+    assert_eq!(status, 200, "a slot is free again");
+}

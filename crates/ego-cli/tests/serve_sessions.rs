@@ -219,12 +219,14 @@ fn frame_headers(
 
 #[test]
 fn bad_steps_are_refused_and_leave_the_session_as_it_was() {
-    let server = Server::start(&["--max-image-pixels", "500000"]);
+    // A frame may decode to one image's share of the prompt's pixels: 2 x 310,000, and
+    // room for rounding, 671,000.
+    let server = Server::start(&["--max-image-pixels", "310000", "--max-images", "2"]);
     let id = open(&server, "Find the kitchen");
     let (status, first) = step(&server, &id, &frame_png(0), 0.0, None);
     assert_eq!(status, 200, "{first}");
     let big = {
-        let img = image::RgbImage::new(1000, 600);
+        let img = image::RgbImage::new(1200, 700);
         let mut png = Cursor::new(Vec::new());
         img.write_to(&mut png, image::ImageFormat::Png).unwrap();
         png.into_inner()
@@ -309,6 +311,25 @@ fn bad_steps_are_refused_and_leave_the_session_as_it_was() {
     assert_eq!(next["frame"], 1);
     let (status, v) = step(&server, "sess-nope", &frame_png(1), 1.5, None);
     assert_eq!(status, 404, "{v}");
+}
+
+#[test]
+fn regression_a_camera_frame_larger_than_the_model_sees_is_scaled_not_refused() {
+    // A 1080p frame was held to --max-image-pixels, the limit after the resize to 480p:
+    // a 1080p camera failed every step of a session and none of a stateless request.
+    let server = Server::start(&[]);
+    let id = open(&server, "Find the kitchen");
+    let hd = {
+        let img = image::RgbImage::from_fn(1920, 1080, |x, y| {
+            image::Rgb([(x % 251) as u8, (y % 241) as u8, 90])
+        });
+        let mut png = Cursor::new(Vec::new());
+        img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+        png.into_inner()
+    };
+    let (status, v) = step(&server, &id, &hd, 0.0, None);
+    assert_eq!(status, 200, "{v}");
+    assert_eq!(v["frame"], 0, "{v}");
 }
 
 #[test]

@@ -100,8 +100,20 @@ impl SessionPolicy {
         let id = v
             .get("id")
             .and_then(Value::as_str)
-            .filter(|id| !id.is_empty() && id.len() <= 256)
-            .ok_or_else(|| self.bad(&text, "no session `id`"))?
+            // It goes into the step URLs as it is: one path segment of plain characters.
+            .filter(|id| {
+                !id.is_empty()
+                    && id.len() <= 128
+                    && id
+                        .bytes()
+                        .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_'))
+            })
+            .ok_or_else(|| {
+                self.bad(
+                    &text,
+                    "no session `id` of 1 to 128 letters, digits, `-` or `_`",
+                )
+            })?
             .to_string();
         self.session = Some(id.clone());
         Ok(id)

@@ -500,3 +500,27 @@ fn a_well_formed_answer_that_cannot_be_read_is_said_as_it_is_and_not_retried() {
         );
     }
 }
+
+#[test]
+fn regression_a_session_id_that_is_not_one_plain_path_segment_is_refused() {
+    // The id goes into the step URLs as it is: `../x` sent the frame to another path.
+    for id in ["../chat", "a/b", "x?y=1", "s p", "s#1", ""] {
+        let (url, rx) = serve(vec![Reply::Answer(
+            201,
+            serde_json::json!({"id": id, "expires_in": 300}).to_string(),
+        )]);
+        let mut policy = ego_policy::SessionPolicy::new(config(&url)).unwrap();
+        let step = ego_policy::FrameStep {
+            instruction: "Find the door".into(),
+            index: 0,
+            t: 0.0,
+            image: ego_policy::CameraImage::Pixels(std::sync::Arc::new(frame(0))),
+            executed: None,
+        };
+        let e = policy.decide_frame(&step).unwrap_err().to_string();
+        assert!(e.contains("session `id`"), "{id:?}: {e}");
+        let got: Vec<Got> = rx.try_iter().collect();
+        assert_eq!(got.len(), 1, "{id:?}: only the open was sent");
+        assert_eq!(got[0].method, "POST");
+    }
+}

@@ -16,6 +16,7 @@
 //! a connection's lifetime. The engine runs on its own thread, one request at a time
 //! (`worker`); slow or stalled clients hold a connection slot, never the engine.
 
+mod activity;
 mod api;
 mod config;
 mod error;

@@ -78,8 +78,11 @@ async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, A
         )));
     }
     let options = sampling(&req.options, &s.defaults, s.config.max_tokens)?;
+    // A camera frame is scaled to 480p and 240p before the model sees it, so it may be
+    // as large as one image of a chat request (a 1080p or 4K camera), not
+    // --max-image-pixels (what the vision tower sees).
     let images = ImageOptions {
-        max_pixels: s.config.prompt.max_image_pixels,
+        max_pixels: crate::api::decode_limit(1, &s.config.prompt),
         ..ImageOptions::default()
     };
     let session = Session {
@@ -256,7 +259,8 @@ fn prepare(
 ) -> Result<Prepared, ApiError> {
     let pixels = ego_context::decode_image(frame, max_pixels, "the step's frame").map_err(|e| {
         bad(format!(
-            "{e} (the server's --max-image-pixels is {max_pixels})"
+            "{e} (a frame may have {max_pixels} pixels: --max-images × --max-image-pixels, \
+             at most 40 MP)"
         ))
     })?;
     let mut next = memory.clone();
@@ -324,7 +328,7 @@ async fn run_step(
     }
     let frame = read_body(request, &s.config).await?;
     let memory = session.memory.clone();
-    let max_pixels = s.config.prompt.max_image_pixels;
+    let max_pixels = crate::api::decode_limit(1, &s.config.prompt);
     let sid = id.to_string();
     let prepared = tokio::task::spawn_blocking(move || {
         prepare(&sid, &memory, &frame, &headers, max_pixels, decide)

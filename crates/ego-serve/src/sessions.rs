@@ -124,9 +124,12 @@ impl Sessions {
         let slot = lock(&self.live).get(id).cloned();
         match slot {
             Some(s) if s.idle() <= self.ttl || s.session.try_lock().is_err() => Lookup::Live(s),
-            Some(_) => {
-                self.expire(id);
-                Lookup::Expired
+            Some(s) => {
+                if self.expire(id) {
+                    Lookup::Expired
+                } else {
+                    Lookup::Live(s)
+                }
             }
             None if lock(&self.expired).ids.contains(id) => Lookup::Expired,
             None => Lookup::Unknown,
@@ -143,9 +146,19 @@ impl Sessions {
         self.ttl.saturating_sub(slot.idle()).as_secs()
     }
 
-    fn expire(&self, id: &str) {
-        if lock(&self.live).remove(id).is_none() {
-            return;
+    /// Expires `id` if it is still idle past the ttl and no step holds it, checked under
+    /// the map's lock: a step that took the session since the caller looked keeps it.
+    /// Whether it did.
+    fn expire(&self, id: &str) -> bool {
+        {
+            let mut live = lock(&self.live);
+            let stale = live
+                .get(id)
+                .is_some_and(|s| s.idle() > self.ttl && s.session.try_lock().is_ok());
+            if !stale {
+                return false;
+            }
+            live.remove(id);
         }
         let mut ended = lock(&self.expired);
         if ended.ids.insert(id.to_string()) {
@@ -156,6 +169,7 @@ impl Sessions {
                 ended.ids.remove(&old);
             }
         }
+        true
     }
 
     /// Expires every session idle past the ttl (one whose step is running is not idle).
@@ -166,8 +180,9 @@ impl Sessions {
             .map(|(id, _)| id.clone())
             .collect();
         for id in stale {
-            tracing::debug!(%id, "session expired");
-            self.expire(&id);
+            if self.expire(&id) {
+                tracing::debug!(%id, "session expired");
+            }
         }
     }
 }

@@ -235,7 +235,8 @@ impl Episode {
             seed: self
                 .seed
                 .wrapping_mul(1_000_003)
-                .wrapping_add(self.index as u64 * 7919 + run as u64),
+                .wrapping_add((self.index as u64).wrapping_mul(7919))
+                .wrapping_add(run as u64),
             ..crate::world::WorldOptions::default()
         }
     }

@@ -35,11 +35,11 @@ pub struct BenchArgs {
     #[command(flatten)]
     policy: PolicyArgs,
     /// Runs of every episode set (the paper reports 3 and their mean).
-    #[arg(long, default_value_t = 3)]
-    runs: usize,
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=100))]
+    runs: u64,
     /// Episodes per suite.
-    #[arg(long, default_value_t = 20)]
-    episodes: usize,
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    episodes: u64,
     /// Generator seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -153,8 +153,6 @@ impl BenchArgs {
             Some(s) => s.parse::<Shard>()?,
             None => Shard::WHOLE,
         };
-        anyhow::ensure!(self.runs > 0, "--runs must be at least 1");
-        anyhow::ensure!(self.episodes > 0, "--episodes must be at least 1");
         let vlnce = match &self.vlnce.episodes_file {
             Some(f) => Some(super::bench_vlnce::read(
                 f,
@@ -169,8 +167,11 @@ impl BenchArgs {
             } else {
                 parse_suites(&self.suite)?
             },
-            episodes: vlnce.as_ref().map_or(self.episodes, Vec::len),
-            runs: self.runs,
+            episodes: match &vlnce {
+                Some(list) => list.len(),
+                None => usize::try_from(self.episodes)?,
+            },
+            runs: usize::try_from(self.runs)?,
             seed: self.seed,
             policy: self.policy.spec()?,
             agent: self.agent.config(self.policy.decide_timeout)?,

@@ -4,6 +4,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+
+use super::bounds::in_range;
 use ego_context::{ImageOptions, Prompt, Sample};
 use ego_qwen3vl::{DType, Device, Engine, GenerateOptions, LoadOptions, Message};
 
@@ -33,13 +35,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub sample: Option<PathBuf>,
     /// Most tokens to generate.
-    #[arg(long, default_value_t = 128)]
-    pub max_new_tokens: usize,
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
+    pub max_new_tokens: u64,
     /// Sampling temperature; 0 is greedy.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, value_parser = in_range(0.0, 2.0))]
     pub temperature: f64,
-    /// Nucleus mass.
-    #[arg(long, default_value_t = 1.0)]
+    /// Nucleus mass, in (0, 1] (a number at most 1e-9 is refused as 0).
+    #[arg(long, default_value_t = 1.0, value_parser = in_range(1e-9, 1.0))]
     pub top_p: f64,
     /// Candidates kept (0: all).
     #[arg(long, default_value_t = 0)]
@@ -164,7 +166,7 @@ impl Args {
             dtype: self.dtype,
         })?;
         let options = GenerateOptions {
-            max_new_tokens: self.max_new_tokens,
+            max_new_tokens: usize::try_from(self.max_new_tokens)?,
             temperature: self.temperature,
             top_p: self.top_p,
             top_k: self.top_k,

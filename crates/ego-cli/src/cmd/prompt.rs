@@ -4,6 +4,8 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
+
+use super::bounds::in_range;
 use ego_context::{ChatOptions, DEFAULT_TEMPLATE, ImageOptions, Prompt, Sample};
 
 /// How `prompt` prints.
@@ -35,10 +37,10 @@ pub struct Args {
     #[arg(long, default_value = "egoactor")]
     model: String,
     /// Sampling temperature of the OpenAI body.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, value_parser = in_range(0.0, 2.0))]
     temperature: f64,
     /// Token budget of the OpenAI body.
-    #[arg(long, default_value_t = 128)]
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=1 << 20))]
     max_tokens: u32,
     /// Reject images with more pixels than this, before decoding.
     #[arg(long, default_value_t = ImageOptions::default().max_pixels)]

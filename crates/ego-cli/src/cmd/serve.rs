@@ -61,7 +61,7 @@ pub struct Args {
     #[arg(long, default_value_t = 30.0, value_parser = in_range(0.1, 3600.0))]
     pub body_timeout: f64,
     /// EgoActing sessions open at once.
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(0..=1024))]
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub max_sessions: u64,
     /// Seconds a session may stay idle before it expires.
     #[arg(long, default_value_t = 300.0, value_parser = in_range(1.0, 86_400.0))]

@@ -15,8 +15,8 @@ pub struct SimArgs {
     #[arg(long, default_value = "all")]
     suite: String,
     /// Episodes per suite.
-    #[arg(long, default_value_t = 20)]
-    episodes: usize,
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    episodes: u64,
     /// Generator seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -42,10 +42,9 @@ pub struct DaggerArgs {
 }
 
 fn run(args: &SimArgs, policy: ego_sim::PolicySpec, decide_timeout: f64) -> anyhow::Result<()> {
-    anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
     let config = SimConfig {
         suites: parse_suites(&args.suite)?,
-        episodes: args.episodes,
+        episodes: usize::try_from(args.episodes)?,
         seed: args.seed,
         policy,
         agent: args.agent.config(decide_timeout)?,

@@ -15,8 +15,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// How many episodes (indices 0..count).
-    #[arg(long, default_value_t = 10)]
-    count: usize,
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(0..=100_000))]
+    count: u64,
     /// Include each episode's full scene.
     #[arg(long)]
     full: bool,
@@ -32,7 +32,7 @@ fn pose_json(p: &ego_sim::Pose) -> serde_json::Value {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let suite: Suite = self.suite.parse()?;
-        let list = episodes(suite, self.seed, self.count)?;
+        let list = episodes(suite, self.seed, usize::try_from(self.count)?)?;
         let mut out = std::io::stdout().lock();
         if self.json {
             let v: Vec<serde_json::Value> = list
