@@ -119,6 +119,13 @@ fn two_vlnce_shards_merge_into_the_single_run() {
     assert_eq!(a, b);
 }
 
+/// `json` with `edit` applied.
+fn edited(json: &str, edit: impl FnOnce(&mut serde_json::Value)) -> String {
+    let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
+    edit(&mut v);
+    v.to_string()
+}
+
 #[test]
 fn broken_episode_files_and_scene_paths_are_refused_by_name() {
     let root = tempfile::tempdir().unwrap();
@@ -151,6 +158,23 @@ fn broken_episode_files_and_scene_paths_are_refused_by_name() {
         (
             good.replacen("\"start_position\":[", "\"start_position\":[\"a\",", 1),
             "start_position",
+        ),
+        (
+            edited(&good, |v| {
+                v["episodes"][0]["episode_id"] = "/../../escaped".into();
+            }),
+            "episode_id must be",
+        ),
+        (
+            edited(&good, |v| v["episodes"][0]["episode_id"] = "..".into()),
+            "episode_id must be",
+        ),
+        (
+            edited(&good, |v| {
+                let first = v["episodes"][0].clone();
+                v["episodes"].as_array_mut().unwrap().push(first);
+            }),
+            "have the same episode_id",
         ),
         ("{\"episodes\": 5}".to_string(), "episodes"),
         ("not json".to_string(), "episodes.json"),

@@ -227,10 +227,24 @@ fn probe(bytes: &[u8], origin: &str) -> Result<(ImageFormat, u32, u32)> {
     let Some(format) = reader.format() else {
         return Err(decode_err("unknown image format".into()));
     };
+    if format == ImageFormat::Jpeg && !ends_a_jpeg(bytes) {
+        // The decoder fills what is missing with grey and says nothing.
+        return Err(decode_err(
+            "a JPEG cut short: no end-of-image marker (FF D9) at its end".into(),
+        ));
+    }
     let (w, h) = reader
         .into_dimensions()
         .map_err(|e| decode_err(e.to_string()))?;
     Ok((format, w, h))
+}
+
+/// Whether JPEG bytes end with the end-of-image marker (FF D9), after any zero padding:
+/// a file cut short (a copy that stopped, a frame lost in transit) has a header that
+/// reads and no end, and the decoder would fill the rest with grey.
+fn ends_a_jpeg(bytes: &[u8]) -> bool {
+    let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+    bytes[..end].ends_with(&[0xff, 0xd9])
 }
 
 /// Brings encoded image bytes (any format `image` reads) to `target_height`
@@ -422,5 +436,30 @@ mod tests {
         let enc = scale_and_encode(&gradient(64, 48), 48, 90).unwrap();
         let cut = enc.jpeg()[..enc.jpeg().len() / 3].to_vec();
         assert!(prepare_bytes(cut, 240, &ImageOptions::default(), "cut.jpg").is_err());
+    }
+
+    #[test]
+    fn regression_a_jpeg_cut_short_is_refused_not_passed_through_or_filled() {
+        // Its header reads 640x480, the recent frames' size, so it was copied as it was.
+        let whole = scale_and_encode(&gradient(640, 480), 480, 90).unwrap();
+        for keep in [2000, whole.jpeg().len() / 2, whole.jpeg().len() - 1] {
+            let cut = whole.jpeg()[..keep].to_vec();
+            let e = prepare_bytes(cut.clone(), 480, &ImageOptions::default(), "cut.jpg");
+            let e = e.err().unwrap_or_else(|| panic!("{keep} bytes accepted"));
+            assert!(
+                e.to_string().contains("cut short") && e.to_string().contains("cut.jpg"),
+                "{e}"
+            );
+            // Decoded for any other use, too: the decoder would fill the rest with grey.
+            assert!(
+                decode_image(&cut, 1 << 24, "cut.jpg").is_err(),
+                "{keep} bytes decoded"
+            );
+        }
+        // Zero padding after the end marker (some cameras' buffers) still passes.
+        let mut padded = whole.jpeg().to_vec();
+        padded.extend([0u8; 16]);
+        let got = prepare_bytes(padded.clone(), 480, &ImageOptions::default(), "p.jpg").unwrap();
+        assert_eq!(got.jpeg(), padded.as_slice());
     }
 }

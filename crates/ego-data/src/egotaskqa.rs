@@ -239,6 +239,15 @@ struct Video<'a> {
     poses: Option<PoseTrack>,
 }
 
+/// What [`Video::frame_count`] found.
+#[derive(Debug, Default, Clone, Copy)]
+struct FrameCount {
+    /// The last frame number of the gap-free run from the first present frame.
+    run: usize,
+    /// The highest frame number present.
+    highest: usize,
+}
+
 impl Video<'_> {
     fn frame_dir(&self) -> PathBuf {
         self.config
@@ -252,12 +261,16 @@ impl Video<'_> {
         self.frame_dir().join(format!("img_{:05}.jpg", f + 1))
     }
 
-    /// Frames the video has: one past the highest `img_NNNNN.jpg` (0 without any).
-    fn frame_count(&self) -> usize {
+    /// Frames the video has: the number of the last frame of the run without a gap
+    /// from the first present one (a subset may start late, at `img_00011.jpg`), and the
+    /// highest number there; 0 and 0 without any. Only the run is read: a stray
+    /// `img_99999999999999.jpg` must not make the video that long (a loop over its
+    /// frames).
+    fn frame_count(&self) -> FrameCount {
         let Ok(entries) = std::fs::read_dir(self.frame_dir()) else {
-            return 0;
+            return FrameCount::default();
         };
-        entries
+        let mut numbers: Vec<usize> = entries
             .filter_map(|e| {
                 let name = e.ok()?.file_name().into_string().ok()?;
                 name.strip_prefix("img_")?
@@ -265,8 +278,20 @@ impl Video<'_> {
                     .parse::<usize>()
                     .ok()
             })
-            .max()
-            .unwrap_or(0)
+            .collect();
+        numbers.sort_unstable();
+        numbers.dedup();
+        let first = numbers.first().copied().unwrap_or(0);
+        let run = numbers
+            .iter()
+            .zip(first..)
+            .take_while(|&(&n, want)| n == want)
+            .last()
+            .map_or(0, |(&n, _)| n);
+        FrameCount {
+            run,
+            highest: numbers.last().copied().unwrap_or(0),
+        }
     }
 
     fn frame(&self, f: usize) -> Result<PathBuf> {
@@ -334,18 +359,17 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
     // allocation follows a frame index the data does not have (an action at
     // frame 1e10, an interval [0, 1e13]).
     let frames = video.frame_count();
-    let actions: Vec<Interval> = u
-        .actions
-        .iter()
-        .filter(|a| {
-            let inside = a.start < frames && a.end <= frames;
-            if !inside {
-                cx.skip("action_beyond_last_frame");
-            }
-            inside
-        })
-        .cloned()
-        .collect();
+    let mut actions: Vec<Interval> = Vec::new();
+    for a in &u.actions {
+        if a.start < frames.run && a.end <= frames.run {
+            actions.push(a.clone());
+        } else if a.end > frames.highest {
+            cx.skip("action_beyond_last_frame");
+        } else {
+            // Inside the video but past a gap in its frames: the first missing one.
+            video.frame(frames.run)?;
+        }
+    }
     let names: Vec<String> = actions.iter().map(|a| clean_action_name(&a.name)).collect();
     let group = config.group.max(1);
     for (c, chunk) in actions.chunks(group).enumerate() {

@@ -241,9 +241,16 @@ pub fn export(
     if array {
         file.write(if records == 0 { b"]\n" } else { b"\n]\n" })?;
     }
+    // Read before the export lands: a `dataset_info.json` that does not parse must not
+    // leave an export behind that LLaMA-Factory cannot find.
+    let info = if format == ExportFormat::LlamaFactory {
+        Some(dataset_info_with(out, &out_dir)?)
+    } else {
+        None
+    };
     file.commit()?;
-    if format == ExportFormat::LlamaFactory {
-        update_dataset_info(out, &out_dir)?;
+    if let Some((info_path, text)) = info {
+        write_atomic(&info_path, text.as_bytes())?;
     }
     Ok(ExportSummary {
         samples,
@@ -330,7 +337,9 @@ fn inside_dataset(p: &Path, dir: &Path) -> std::result::Result<PathBuf, String> 
 }
 
 /// Adds (or replaces) the entry for `out` in `dataset_info.json` beside it.
-fn update_dataset_info(out: &Path, out_dir: &Path) -> Result<()> {
+/// `dataset_info.json` beside the export, with the export's entry added: its path and
+/// new text.
+fn dataset_info_with(out: &Path, out_dir: &Path) -> Result<(std::path::PathBuf, String)> {
     let info_path = out_dir.join("dataset_info.json");
     let mut info: serde_json::Map<String, Value> = if info_path.exists() {
         crate::files::read_json(&info_path)?
@@ -360,7 +369,7 @@ fn update_dataset_info(out: &Path, out_dir: &Path) -> Result<()> {
     );
     let mut text = serde_json::to_string_pretty(&info).unwrap_or_default();
     text.push('\n');
-    write_atomic(&info_path, text.as_bytes())
+    Ok((info_path, text))
 }
 
 #[cfg(test)]

@@ -222,3 +222,44 @@ fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
         m.skipped
     );
 }
+
+#[test]
+fn regression_a_stray_frame_number_does_not_make_the_video_that_long() {
+    // One stray `img_99999999999999.jpg` made the video 1e14 frames long, and an interval
+    // near its end a loop over all of them (3 GB, then out of memory).
+    let root = tempfile::tempdir().unwrap();
+    let src = data("egotaskqa/videos/v1/fpv1");
+    let dst = root.path().join("videos/v1/fpv1");
+    std::fs::create_dir_all(&dst).unwrap();
+    for e in std::fs::read_dir(&src).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::write(dst.join("img_99999999999999.jpg"), b"").unwrap();
+    let intervals = root.path().join("stray.json");
+    std::fs::write(
+        &intervals,
+        r#"{"v1": {"P1": [["Open [tank] using [hand]", 70, 80, "t"],
+                          ["Get [tank] from [table] using [hand]", 99999999999990, 99999999999999, "t"]]}}"#,
+    )
+    .unwrap();
+    let mut c = config(false);
+    c.frames = root.path().to_path_buf();
+    c.intervals = intervals;
+    let out = tempfile::tempdir().unwrap();
+    let e = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("of video `v1` P1 is missing"), "{e}");
+    // Without the stray frame the same far interval is beyond the video, and skipped.
+    std::fs::remove_file(dst.join("img_99999999999999.jpg")).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    assert_eq!(
+        m.skipped.get("action_beyond_last_frame"),
+        Some(&1),
+        "{:?}",
+        m.skipped
+    );
+    assert!(m.samples > 0);
+}

@@ -67,6 +67,22 @@ fn llamafactory_sharegpt_with_dataset_info() {
 }
 
 #[test]
+fn regression_a_broken_dataset_info_leaves_no_export_behind() {
+    let root = tempfile::tempdir().unwrap();
+    let root = root.path().canonicalize().unwrap();
+    let ds = dataset(&root);
+    std::fs::write(root.join("dataset_info.json"), "{ not json").unwrap();
+    let out = root.join("egoacting.json");
+    let e = export(&ds, &out, ExportFormat::LlamaFactory, &Balance::default()).unwrap_err();
+    assert!(e.to_string().contains("dataset_info.json"), "{e}");
+    assert!(!out.exists(), "the export was written before the failure");
+    assert_eq!(
+        std::fs::read_to_string(root.join("dataset_info.json")).unwrap(),
+        "{ not json"
+    );
+}
+
+#[test]
 fn ms_swift_jsonl_has_absolute_paths_and_balancing_oversamples() {
     let root = tempfile::tempdir().unwrap();
     let ds = dataset(root.path());

@@ -68,10 +68,10 @@ impl Shard {
                 })
                 .transpose()
         };
-        let pairs = [
-            ("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT"),
-            ("JOB_COMPLETION_INDEX", "EGO_SHARDS"),
-        ];
+        if let Some(id) = number("SLURM_ARRAY_TASK_ID")? {
+            return slurm_shard(id, &number);
+        }
+        let pairs = [("JOB_COMPLETION_INDEX", "EGO_SHARDS")];
         for (index, count) in pairs {
             match (number(index)?, number(count)?) {
                 (Some(i), Some(n)) => return Shard::new(i, n),
@@ -86,6 +86,26 @@ impl Shard {
              array) nor JOB_COMPLETION_INDEX/EGO_SHARDS (a Kubernetes Indexed Job)"
                 .into(),
         ))
+    }
+}
+
+/// A Slurm array task's shard. Task ids run from `SLURM_ARRAY_TASK_MIN` in steps of
+/// `SLURM_ARRAY_TASK_STEP` (`--array=1-4`, `--array=0-12:4`), so the shard is the
+/// task's place in that range, not its id.
+fn slurm_shard(id: usize, number: &dyn Fn(&str) -> Result<Option<usize>>) -> Result<Shard> {
+    let count = number("SLURM_ARRAY_TASK_COUNT")?.ok_or_else(|| {
+        shard_err("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not".into())
+    })?;
+    let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+    let step = number("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+    let offset = id.checked_sub(min).filter(|o| o % step == 0);
+    match offset.map(|o| o / step) {
+        Some(index) if index < count => Shard::new(index, count),
+        _ => Err(shard_err(format!(
+            "Slurm array task {id} is not one of {count} tasks from {min} in steps of {step}: \
+             submit a range (--array=0-{}) or give --shard I/N",
+            count.saturating_sub(1)
+        ))),
     }
 }
 
@@ -163,5 +183,40 @@ mod tests {
             ("SLURM_ARRAY_TASK_COUNT", "4"),
         ]);
         assert!(Shard::from_env(bad).is_err());
+    }
+
+    #[test]
+    fn regression_a_slurm_array_not_starting_at_0_maps_onto_every_shard() {
+        // `--array=1-4` gave tasks 1..=4 of 4: task 4 failed and shard 0 never ran.
+        let shards = |ids: &[usize], extra: &[(&str, String)]| -> Vec<Result<Shard>> {
+            ids.iter()
+                .map(|&id| {
+                    let mut vars = vec![
+                        ("SLURM_ARRAY_TASK_ID", id.to_string()),
+                        ("SLURM_ARRAY_TASK_COUNT", ids.len().to_string()),
+                    ];
+                    vars.extend(extra.iter().map(|(k, v)| (*k, v.clone())));
+                    Shard::from_env(|k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.clone()))
+                })
+                .collect()
+        };
+        let indices = |got: Vec<Result<Shard>>| -> Vec<usize> {
+            got.into_iter().map(|s| s.unwrap().index).collect()
+        };
+        let from_1 = [("SLURM_ARRAY_TASK_MIN", "1".to_string())];
+        assert_eq!(indices(shards(&[1, 2, 3, 4], &from_1)), [0, 1, 2, 3]);
+        let stepped = [
+            ("SLURM_ARRAY_TASK_MIN", "0".to_string()),
+            ("SLURM_ARRAY_TASK_STEP", "4".to_string()),
+        ];
+        assert_eq!(indices(shards(&[0, 4, 8, 12], &stepped)), [0, 1, 2, 3]);
+        // Ids off the range (a list such as --array=1,3,7) are refused by name.
+        let listed = shards(&[1, 3, 7], &from_1);
+        let e = listed[2].as_ref().unwrap_err().to_string();
+        assert!(e.contains("task 7") && e.contains("--shard I/N"), "{e}");
+        let off_step = shards(&[0, 5], &stepped);
+        assert!(off_step[1].is_err());
+        let below = shards(&[0], &from_1);
+        assert!(below[0].is_err(), "an id below the minimum");
     }
 }

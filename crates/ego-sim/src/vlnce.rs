@@ -161,13 +161,39 @@ pub fn read_vlnce(path: &Path) -> Result<Vec<VlnceEpisode>> {
     if parsed.episodes.len() > MAX_VLNCE_EPISODES {
         return Err(fail(format!("more than {MAX_VLNCE_EPISODES} episodes")));
     }
+    let mut seen = std::collections::HashMap::new();
     for (i, e) in parsed.episodes.iter().enumerate() {
-        check(e).map_err(|m| fail(format!("episodes[{i}] (id {}): {m}", e.episode_id)))?;
+        let id = e.episode_id.escape_debug();
+        check(e).map_err(|m| fail(format!("episodes[{i}] (id {id}): {m}")))?;
+        // Each episode's results go to a folder named by its id: two with one id
+        // would write over each other.
+        if let Some(first) = seen.insert(e.episode_id.as_str(), i) {
+            return Err(fail(format!(
+                "episodes[{first}] and episodes[{i}] have the same episode_id `{id}`"
+            )));
+        }
     }
     Ok(parsed.episodes)
 }
 
+/// Longest episode id, bytes (R2R's are numbers; a folder name must stay short).
+const MAX_EPISODE_ID_BYTES: usize = 128;
+
 fn check(e: &VlnceEpisode) -> std::result::Result<(), String> {
+    // The id names the episode's results folder (`episodes/vlnce-<id>`).
+    let id = &e.episode_id;
+    if id.is_empty()
+        || id.len() > MAX_EPISODE_ID_BYTES
+        || id.starts_with('.')
+        || !id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+    {
+        return Err(format!(
+            "episode_id must be 1 to {MAX_EPISODE_ID_BYTES} letters, digits, `-`, `_` or `.` \
+             (not first): it names the episode's results folder"
+        ));
+    }
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     if !finite(&e.start_position) || !finite(&e.start_rotation) {
         return Err("start_position and start_rotation must be finite".into());
