@@ -470,7 +470,9 @@ impl Body for G1Body {
 
     fn stop(&mut self, cause: &StopCause) -> ego_runtime::Result<()> {
         tracing::debug!(%cause, "G1 stop");
-        if !self.is_armed() {
+        // A body disarmed while it walked (a tilt, a fault) still gets a StopMove whose
+        // reply is awaited, not only the stop handle's unanswered one.
+        if !self.is_armed() && !self.moving {
             return Ok(());
         }
         self.moving = false;

@@ -283,7 +283,12 @@ impl Rpc for DdsRpc {
                 .remove(&id);
             return Err(e);
         }
-        let wait = Duration::from_secs_f64(timeout_s.clamp(0.0, 3600.0));
+        // `clamp` keeps a NaN, and `from_secs_f64` panics on one.
+        let wait = if timeout_s.is_finite() {
+            Duration::from_secs_f64(timeout_s.clamp(0.0, 3600.0))
+        } else {
+            Duration::ZERO
+        };
         match rx.recv_timeout(wait) {
             // As unitree_sdk2's client does: a reply for another api is an error (3105).
             Ok((api_id, reply)) if api_id != req.api_id => Err(Error::BadReply {

@@ -89,7 +89,7 @@ pub struct RobotArgs {
     pub gr00t_hz: f64,
     /// Rows executed from each 16-row chunk before asking again (NVIDIA's examples run 12).
     #[arg(long, default_value_t = 16, requires = "gr00t",
-        value_parser = clap::value_parser!(u32).range(1..=256))]
+        value_parser = clap::value_parser!(u32).range(1..=64))]
     pub gr00t_steps: u32,
     /// How long to wait for each GR00T answer, seconds.
     #[arg(long, default_value_t = 5.0, requires = "gr00t", value_parser = in_range(0.1, 60.0))]
