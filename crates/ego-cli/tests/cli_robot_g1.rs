@@ -188,6 +188,19 @@ fn robot_episode(
     standin: &[&str],
     enable: bool,
 ) -> Output {
+    robot_episode_with(dir, domain, replay, extra, standin, enable, egoactor)
+}
+
+/// [`robot_episode`], run by `run` (given the arguments) while the stand-ins live.
+fn robot_episode_with(
+    dir: &std::path::Path,
+    domain: &str,
+    replay: &str,
+    extra: &[&str],
+    standin: &[&str],
+    enable: bool,
+    run: impl FnOnce(&[&str]) -> Output,
+) -> Output {
     std::fs::create_dir_all(dir).unwrap();
     let (jpeg, log, replay_file) = (
         dir.join("f.jpg"),
@@ -242,7 +255,7 @@ fn robot_episode(
         args.extend(["--interface", name.as_str()]);
     }
     args.extend_from_slice(extra);
-    let out = egoactor(&args);
+    let out = run(&args);
     println!(
         "egoactor run --robot g1: {:.2} s",
         t.elapsed().as_secs_f64()
@@ -548,4 +561,74 @@ fn a_robot_that_tips_over_mid_walk_is_stopped_and_disarmed() {
         &requests[last_walk..]
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ctrl_c_stops_a_walking_robot_and_ends_the_episode() {
+    if !peers_ready("ctrl_c_stops_a_walking_robot_and_ends_the_episode") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("egoactor-cli-g1-sigint-{}", std::process::id()));
+    let log = dir.join("dds.jsonl");
+    let walking = |log: &std::path::Path| {
+        log_lines(log).iter().any(|r| {
+            r["api_id"] == 7105
+                && r["parameter"]["velocity"][0]
+                    .as_f64()
+                    .is_some_and(|v| v > 0.0)
+        })
+    };
+    let t = std::time::Instant::now();
+    let out = robot_episode_with(
+        &dir,
+        "35",
+        // About 10 s of walking at the G1's speeds, then more.
+        "Move forward 5 meters\nMove forward 5 meters\n",
+        &["--max-steps", "2"],
+        &[],
+        true,
+        |args| {
+            let child = Command::new(env!("CARGO_BIN_EXE_egoactor"))
+                .args(args)
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            while !walking(&log) && t.elapsed() < std::time::Duration::from_secs(30) {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+            let kill = Command::new("kill")
+                .args(["-INT", &child.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(kill.success());
+            child.wait_with_output().unwrap()
+        },
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(walking(&log), "it never walked: {stdout}\n{stderr}");
+    assert!(out.status.success(), "stdout: {stdout}\nstderr: {stderr}");
+    assert!(
+        stderr.contains("interrupted: stopping the robot"),
+        "{stderr}"
+    );
+    assert!(
+        stdout.contains("stop requested by Ctrl-C or SIGTERM"),
+        "{stdout}"
+    );
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(25),
+        "the walk was cut short: {:?}",
+        t.elapsed()
+    );
+    let requests = log_lines(&log);
+    let last = requests.last().unwrap();
+    assert_eq!(
+        last["parameter"]["velocity"],
+        json!([0.0, 0.0, 0.0]),
+        "StopMove last: {last}"
+    );
 }

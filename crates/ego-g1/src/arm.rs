@@ -1,7 +1,7 @@
 //! The arms and hands GR00T drives, behind [`ArmHand`], and the manipulation
 //! skill that runs the observe → infer → execute loop.
 
-use ego_runtime::{Camera, SkillOutcome};
+use ego_runtime::{Camera, SkillOutcome, StopHandle};
 
 use crate::error::{Error, Result};
 use crate::gr00t::{ActionChunk, G1DataConfig, Gr00tClient, Observation};
@@ -51,6 +51,7 @@ pub struct Gr00tManipulator<A: ArmHand> {
     camera: Box<dyn Camera>,
     arm: A,
     chunks: usize,
+    stop: Option<StopHandle>,
 }
 
 impl<A: ArmHand> Gr00tManipulator<A> {
@@ -68,7 +69,16 @@ impl<A: ArmHand> Gr00tManipulator<A> {
             camera,
             arm,
             chunks,
+            stop: None,
         }
+    }
+
+    /// Ends a manipulation before its next chunk once `stop` is raised (the body's stop
+    /// handle: an operator's stop, Ctrl-C); the arms are released as after any end.
+    #[must_use]
+    pub fn with_stop(mut self, stop: StopHandle) -> Gr00tManipulator<A> {
+        self.stop = Some(stop);
+        self
     }
 
     /// The arm interface (tests read what it got).
@@ -85,6 +95,12 @@ impl<A: ArmHand> Gr00tManipulator<A> {
 impl<A: ArmHand> Gr00tManipulator<A> {
     fn chunks(&mut self, task: &str) -> Result<()> {
         for i in 0..self.chunks {
+            if let Some(cause) = self.stop.as_ref().and_then(StopHandle::cause) {
+                return Err(Error::Gr00t {
+                    endpoint: "stop".into(),
+                    message: format!("stopped after {i} of {} chunks: {cause}", self.chunks),
+                });
+            }
             let frame = self.camera.capture().map_err(|e| Error::Gr00t {
                 endpoint: "camera".into(),
                 message: e.to_string(),

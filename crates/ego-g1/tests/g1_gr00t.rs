@@ -152,3 +152,41 @@ fn manipulation(text: &str) -> ego_action::Manipulation {
         other => panic!("{text:?} is {other:?}"),
     }
 }
+
+#[test]
+fn a_raised_stop_ends_a_manipulation_before_its_next_chunk_and_releases_the_arms() {
+    let Some((peer, ep)) = server("0") else {
+        return;
+    };
+    let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
+    client.ping().unwrap();
+    let arm = RecordingArm {
+        finished: 0,
+        state: vec![vec![0.0; 7]; 4],
+        chunks: Vec::new(),
+    };
+    let stop = ego_runtime::StopHandle::new();
+    let mut m = Gr00tManipulator::new(
+        client,
+        G1DataConfig::default(),
+        Box::new(StillCamera(0)),
+        arm,
+        3,
+    )
+    .with_stop(stop.clone());
+    stop.raise(ego_runtime::StopCause::Requested("operator".into()));
+    let e = ego_g1::Manipulator::run(&mut m, "Pick up the cup")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("stopped after 0 of 3 chunks") && e.contains("operator"),
+        "{e}"
+    );
+    assert_eq!(m.arm().finished, 1, "the arms are released");
+    assert!(m.arm().chunks.is_empty(), "no chunk ran");
+    let log = peer.wait_entries(1);
+    assert!(
+        log.iter().all(|e| e["endpoint"] != "get_action"),
+        "no action asked for: {log:?}"
+    );
+}

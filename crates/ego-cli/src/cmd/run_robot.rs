@@ -305,6 +305,9 @@ impl RobotArgs {
                 t.deg, self.max_tilt_deg
             );
         }
+        // Ctrl-C or SIGTERM: the robot stops (StopMove at once, then the episode ends and
+        // the arms are released); a second one ends the process.
+        stop_on_signal(body.stop_handle())?;
         if self.enable {
             body.enable().context("enabling the G1 body")?;
         } else {
@@ -327,8 +330,14 @@ impl RobotArgs {
             ),
             Some(url) => {
                 let camera = open_camera(endpoint, &clock, config.max_frame_age_s)?;
-                skills =
-                    skills.with_manipulator(self.manipulator(url, &participant, &clock, camera)?);
+                let stop = body.stop_handle();
+                skills = skills.with_manipulator(self.manipulator(
+                    url,
+                    &participant,
+                    &clock,
+                    camera,
+                    stop,
+                )?);
             }
             None => {}
         }
@@ -360,6 +369,7 @@ impl RobotArgs {
         participant: &ego_g1::DomainParticipant,
         clock: &Arc<dyn Clock>,
         camera: Box<dyn ego_runtime::Camera>,
+        stop: ego_runtime::StopHandle,
     ) -> anyhow::Result<Box<dyn ego_g1::Manipulator>> {
         let arm_config = ArmConfig {
             action_hz: self.gr00t_hz,
@@ -375,13 +385,16 @@ impl RobotArgs {
         client
             .ping()
             .with_context(|| format!("pinging the GR00T server at {url}"))?;
-        Ok(Box::new(Gr00tManipulator::new(
-            client,
-            G1DataConfig::default(),
-            camera,
-            arms,
-            self.gr00t_chunks as usize,
-        )))
+        Ok(Box::new(
+            Gr00tManipulator::new(
+                client,
+                G1DataConfig::default(),
+                camera,
+                arms,
+                self.gr00t_chunks as usize,
+            )
+            .with_stop(stop),
+        ))
     }
 }
 
@@ -442,4 +455,23 @@ fn open_camera(
         max_age_s,
         5.0,
     )?))
+}
+
+/// Ctrl-C or SIGTERM on the robot path: the first raises the body's stop (its callback
+/// sends `StopMove` at once; the executor ends the decision, the episode ends and the arms
+/// are released), a second ends the process at once (exit 130). The walking policy's
+/// deadman stops the legs either way.
+fn stop_on_signal(stop: ego_runtime::StopHandle) -> anyhow::Result<()> {
+    let signals = std::sync::atomic::AtomicUsize::new(0);
+    ctrlc::set_handler(move || {
+        if signals.fetch_add(1, std::sync::atomic::Ordering::SeqCst) == 0 {
+            eprintln!("interrupted: stopping the robot (once more to quit at once)");
+            stop.raise(ego_runtime::StopCause::Requested(
+                "Ctrl-C or SIGTERM".into(),
+            ));
+        } else {
+            std::process::exit(130);
+        }
+    })
+    .context("installing the Ctrl-C and SIGTERM handler")
 }
