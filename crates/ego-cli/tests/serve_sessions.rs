@@ -454,3 +454,49 @@ fn eight_sessions_stepping_at_once_each_see_only_their_frames() {
     }
     assert!(server.peak_rss() < 1 << 30);
 }
+
+#[test]
+fn regression_a_step_sent_again_gets_its_answer_again_and_is_not_added_twice() {
+    // A retry after a lost answer committed its frame a second time, and the robot then
+    // acted on a context other than the one it had sent.
+    let server = Server::start(&[]);
+    let id = open(&server, "Find the kitchen");
+    let post = |index: u64, t: f64, executed: Option<&str>, k: u32| {
+        let mut headers = frame_headers("image/png", Some(&t.to_string()), executed);
+        headers.push(("X-Frame-Index", index.to_string()));
+        http(
+            &server,
+            "POST",
+            &format!("/v1/egoacting/sessions/{id}/steps"),
+            &headers,
+            &frame_png(k),
+        )
+    };
+    let (status, first) = post(0, 0.0, None, 0);
+    assert_eq!(status, 200, "{first}");
+    let (status, again) = post(0, 0.0, None, 0);
+    assert_eq!(status, 200, "{again}");
+    assert_eq!(again, first, "the same answer, timings and all");
+    assert_eq!(state(&server, &id).1["frames"], 1, "added once");
+    for (index, why) in [(0, "not the frame just answered"), (2, "past the next")] {
+        let (status, v) = post(index, 1.5, Some("Move forward 0.30 meters"), 1);
+        assert_eq!(status, 409, "{why}: {v}");
+        assert!(v.to_string().contains("the next one is 1"), "{v}");
+    }
+    let (status, next) = post(1, 1.5, Some("Move forward 0.30 meters"), 1);
+    assert_eq!(status, 200, "{next}");
+    assert_eq!(next["frame"], 1);
+    let (status, v) = http(
+        &server,
+        "POST",
+        &format!("/v1/egoacting/sessions/{id}/steps"),
+        &[
+            ("Content-Type", "image/png".into()),
+            ("X-Frame-Time", "2".into()),
+            ("X-Frame-Index", "two".into()),
+        ],
+        &frame_png(2),
+    );
+    assert_eq!(status, 400, "{v}");
+    assert!(v.to_string().contains("X-Frame-Index"), "{v}");
+}

@@ -48,6 +48,11 @@ pub struct BuildSpec {
     pub part: ego_shard::Shard,
     /// Image sizes and quality.
     pub images: ImageOptions,
+    /// The input files whose contents make the samples (a trajectory, annotations, an
+    /// episodes file): their SHA-256 go into the manifest's `input_sha256`, so a rerun
+    /// after one of them changed is a different build, not a resume that keeps shards
+    /// made from the old contents. Folders of frames are not hashed.
+    pub inputs: Vec<std::path::PathBuf>,
 }
 
 /// Progress of a build, reported after each unit (the CLI draws a bar).
@@ -212,10 +217,17 @@ pub fn build<U: Sync>(
     std::fs::create_dir_all(dir).map_err(|e| Error::io("create folder", dir, e))?;
     remove_stale_temps(dir)?;
     let mut manifest = new_manifest(spec, units.len());
+    fingerprint_inputs(&mut manifest, &spec.inputs)?;
     let manifest_path = dir.join("manifest.json");
     if manifest_path.exists() {
         let old = Manifest::read(dir)?;
         if !old.same_build(&manifest) {
+            if let Some(input) = changed_input(&old, &manifest) {
+                return Err(Error::InputChanged {
+                    path: manifest_path,
+                    input,
+                });
+            }
             return Err(Error::Mismatch {
                 path: manifest_path,
             });
@@ -351,6 +363,46 @@ fn trusted_shards(dir: &Path, old: Manifest, progress: &dyn Progress) -> Vec<Sha
 }
 
 /// The manifest of a build not yet started.
+/// Adds `input_sha256` (path → SHA-256 of its contents) to the manifest's parameters.
+fn fingerprint_inputs(manifest: &mut Manifest, inputs: &[std::path::PathBuf]) -> Result<()> {
+    if inputs.is_empty() {
+        return Ok(());
+    }
+    let mut sums = serde_json::Map::new();
+    for path in inputs {
+        let bytes = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
+        sums.insert(
+            path.display().to_string(),
+            serde_json::Value::String(crate::files::sha256_hex(&bytes)),
+        );
+    }
+    if let serde_json::Value::Object(params) = &mut manifest.params {
+        params.insert("input_sha256".into(), serde_json::Value::Object(sums));
+    }
+    Ok(())
+}
+
+/// The input whose contents differ between two builds that are otherwise the same.
+fn changed_input(old: &Manifest, new: &Manifest) -> Option<String> {
+    let sums = |m: &Manifest| m.params.get("input_sha256").cloned();
+    let without = |m: &Manifest| {
+        let mut m = m.clone();
+        if let serde_json::Value::Object(p) = &mut m.params {
+            p.remove("input_sha256");
+        }
+        m
+    };
+    if !without(old).same_build(&without(new)) {
+        return None;
+    }
+    let (old_sums, new_sums) = (sums(old)?, sums(new)?);
+    let new_sums = new_sums.as_object()?;
+    new_sums
+        .iter()
+        .find(|(path, sum)| old_sums.get(path.as_str()) != Some(sum))
+        .map(|(path, _)| path.clone())
+}
+
 fn new_manifest(spec: &BuildSpec, units: usize) -> Manifest {
     Manifest {
         format: DATASET_FORMAT.into(),

@@ -527,6 +527,7 @@ pub fn build_egotaskqa(
         shard_size,
         part,
         images: ImageOptions::default(),
+        inputs: vec![config.intervals.clone()],
     };
     build(
         dir,

@@ -53,6 +53,18 @@ pub enum Error {
         /// The manifest.
         path: PathBuf,
     },
+    /// The output folder holds a build of the same arguments from other input contents.
+    #[error(
+        "{input} changed since the dataset in this folder was built from it (its SHA-256 differs); \
+         use another --out or remove it: {}",
+        path.display()
+    )]
+    InputChanged {
+        /// The manifest.
+        path: PathBuf,
+        /// The input file.
+        input: String,
+    },
     /// An option is out of range.
     #[error("invalid option: {0}")]
     Option(String),

@@ -239,6 +239,7 @@ pub fn build_mindcube(
         shard_size,
         part,
         images: ImageOptions::default(),
+        inputs: vec![config.input.clone()],
     };
     build(
         dir,

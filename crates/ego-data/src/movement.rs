@@ -290,6 +290,7 @@ pub fn build_movement(
         shard_size,
         part,
         images: ImageOptions::default(),
+        inputs: Vec::new(),
     };
     build(
         dir,

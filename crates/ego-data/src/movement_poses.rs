@@ -280,6 +280,7 @@ pub fn build_movement_poses(
         shard_size: 1,
         part,
         images: ImageOptions::default(),
+        inputs: src.input_files(),
     };
     build(
         dir,

@@ -295,6 +295,11 @@ pub fn build_poses(
         shard_size: 1,
         part,
         images: ImageOptions::default(),
+        inputs: {
+            let mut files = src.input_files();
+            files.push(config.annotations.clone());
+            files
+        },
     };
     build(
         dir,

@@ -220,6 +220,7 @@ pub fn build_sim(
         shard_size,
         part,
         images: ego_context::ImageOptions::default(),
+        inputs: Vec::new(),
     };
     build(
         dir,

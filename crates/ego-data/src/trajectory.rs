@@ -58,6 +58,13 @@ impl TrajectorySource {
         Ok(())
     }
 
+    /// The files whose contents make the samples: the trajectory and the frame list.
+    pub(crate) fn input_files(&self) -> Vec<std::path::PathBuf> {
+        std::iter::once(self.trajectory.clone())
+            .chain(self.frames_list.clone())
+            .collect()
+    }
+
     /// A builder's own manifest parameters (an object) with this source's settings
     /// added; both sources write the same keys, so a build can be repeated from its
     /// manifest. Something other than an object is returned as it is.

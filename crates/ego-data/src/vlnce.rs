@@ -260,6 +260,7 @@ pub fn build_vlnce(
         shard_size,
         part,
         images: ImageOptions::default(),
+        inputs: vec![config.episodes.clone(), config.gt.clone()],
     };
     build(
         dir,

@@ -16,6 +16,7 @@ fn spec(shard_size: usize) -> BuildSpec {
         shard_size,
         part: ego_data::Shard::WHOLE,
         images: ImageOptions::default(),
+        inputs: Vec::new(),
     }
 }
 

@@ -957,3 +957,36 @@ fn regression_frames_with_one_stem_keep_their_own_images() {
         "no sample on a .png frame: the test tests nothing"
     );
 }
+
+#[test]
+fn regression_a_rerun_after_an_input_changed_is_refused_not_resumed() {
+    // A resume compared paths and settings only: after an edit of the trajectory the
+    // rerun kept the shards made from the old one and said nothing.
+    let root = tempfile::tempdir().unwrap();
+    let trajectory = root.path().join("walk.tum");
+    std::fs::copy(data("poses/turn_then_forward.tum"), &trajectory).unwrap();
+    let config = PosesConfig::new(
+        trajectory.clone(),
+        data("poses/frames"),
+        data("poses/annotations.json"),
+    );
+    let out = root.path().join("ds");
+    build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    // The same inputs: a resume.
+    build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    let mut text = std::fs::read_to_string(&trajectory).unwrap();
+    text.push_str("# edited\n");
+    std::fs::write(&trajectory, text).unwrap();
+    let e = build_poses(&out, &config, ego_data::Shard::WHOLE, &NoProgress)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("walk.tum changed since the dataset"), "{e}");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let sums = &manifest["params"]["input_sha256"];
+    assert_eq!(
+        sums.as_object().unwrap().len(),
+        2,
+        "trajectory and annotations: {sums}"
+    );
+}

@@ -42,6 +42,8 @@ pub struct SessionPolicy {
     /// Every frame of the episode the selection rule may still show (`None`: one it
     /// never can again).
     kept: Vec<Option<Kept>>,
+    /// Frames the open session holds: the next frame's `X-Frame-Index`.
+    posted: u64,
     bytes_sent: u64,
 }
 
@@ -59,6 +61,7 @@ impl SessionPolicy {
             session: None,
             episode_seed: None,
             kept: Vec::new(),
+            posted: 0,
             bytes_sent: 0,
         })
     }
@@ -116,6 +119,7 @@ impl SessionPolicy {
             })?
             .to_string();
         self.session = Some(id.clone());
+        self.posted = 0;
         Ok(id)
     }
 
@@ -135,7 +139,13 @@ impl SessionPolicy {
         deadline: Instant,
     ) -> Result<(String, u32)> {
         let url = format!("{}/{id}/{route}", self.sessions_url);
-        let mut headers = vec![("X-Frame-Time", format!("{}", frame.t))];
+        // The frame's place in the session: a retry after a lost answer gets that answer
+        // again instead of adding the frame twice, and a server that holds other frames
+        // says so (409) instead of deciding on another context.
+        let mut headers = vec![
+            ("X-Frame-Time", format!("{}", frame.t)),
+            ("X-Frame-Index", self.posted.to_string()),
+        ];
         if let Some(e) = &frame.executed {
             headers.push((
                 "X-Executed-Actions",
@@ -155,6 +165,21 @@ impl SessionPolicy {
             body: &frame.body,
         };
         let (_, text, attempts) = self.transport.send(&req, deadline)?;
+        if route == "steps" {
+            let answered = serde_json::from_str::<Value>(&text)
+                .ok()
+                .and_then(|v| v.get("frame").and_then(Value::as_u64));
+            if answered != Some(self.posted) {
+                return Err(self.bad(
+                    &text,
+                    &format!(
+                        "the answer is for frame {answered:?} of the session, not {}",
+                        self.posted
+                    ),
+                ));
+            }
+        }
+        self.posted += 1;
         Ok((text, attempts))
     }
 

@@ -49,8 +49,10 @@ fn serve(replies: Vec<Reply>) -> (String, mpsc::Receiver<Got>) {
             let Ok(Some(mut req)) = server.recv_timeout(Duration::from_secs(20)) else {
                 return;
             };
-            let mut body = String::new();
-            req.as_reader().read_to_string(&mut body).unwrap();
+            // Frames are binary: the body as text, lossily.
+            let mut bytes = Vec::new();
+            req.as_reader().read_to_end(&mut bytes).unwrap();
+            let body = String::from_utf8_lossy(&bytes).into_owned();
             let headers = req
                 .headers()
                 .iter()
@@ -523,4 +525,37 @@ fn regression_a_session_id_that_is_not_one_plain_path_segment_is_refused() {
         assert_eq!(got.len(), 1, "{id:?}: only the open was sent");
         assert_eq!(got[0].method, "POST");
     }
+}
+
+#[test]
+fn regression_an_answer_for_another_frame_is_refused_and_the_frame_index_is_sent() {
+    // A server answering for a context other than the one sent (a frame counted twice)
+    // must not move the robot.
+    let (url, rx) = serve(vec![
+        Reply::Answer(
+            201,
+            serde_json::json!({"id": "sess-1", "expires_in": 300}).to_string(),
+        ),
+        Reply::Answer(
+            200,
+            serde_json::json!({"step": 1, "frame": 1, "text": "Move forward 1 m"}).to_string(),
+        ),
+    ]);
+    let mut policy = ego_policy::SessionPolicy::new(config(&url)).unwrap();
+    let step = ego_policy::FrameStep {
+        instruction: "Find the door".into(),
+        index: 0,
+        t: 0.0,
+        image: ego_policy::CameraImage::Pixels(std::sync::Arc::new(frame(0))),
+        executed: None,
+    };
+    let e = policy.decide_frame(&step).unwrap_err().to_string();
+    assert!(e.contains("for frame Some(1) of the session, not 0"), "{e}");
+    let got: Vec<Got> = rx.try_iter().collect();
+    assert_eq!(
+        got[1].header("X-Frame-Index"),
+        Some("0"),
+        "{:?}",
+        got[1].headers
+    );
 }

@@ -7,10 +7,9 @@
 //! the server's pings but sends no request, or one whose stream never takes its
 //! response (a flow-control window of 0), would keep its slot for ever. So every
 //! connection counts its requests in flight, a response's body included
-//! (`crate::activity`):
-//! one with none for `header_timeout` is asked to close and dropped `header_timeout`
-//! later if it has not; one past its lifetime is asked to close and dropped
-//! `connection_lifetime` later.
+//! (`crate::activity`). One with none for `header_timeout` is asked to close and dropped
+//! `header_timeout` later if it has not; one past its lifetime is asked to close and
+//! dropped `connection_lifetime` later.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -89,6 +89,7 @@ async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, A
         memory: EpisodeMemory::with_options(req.instruction, images),
         options,
         steps: 0,
+        last: None,
     };
     let id = s.sessions.open(session).map_err(|full| {
         ApiError::busy(
@@ -187,6 +188,8 @@ fn respond(r: Result<Response, ApiError>) -> Response {
 struct StepHeaders {
     time: f64,
     executed: Option<String>,
+    /// `X-Frame-Index`: the frame's index in the session, as the client counts.
+    index: Option<u64>,
 }
 
 fn step_headers(headers: &HeaderMap) -> Result<StepHeaders, ApiError> {
@@ -229,7 +232,56 @@ fn step_headers(headers: &HeaderMap) -> Result<StepHeaders, ApiError> {
             Some(canonical(&text)?)
         }
     };
-    Ok(StepHeaders { time, executed })
+    let index = match headers.get("x-frame-index") {
+        None => None,
+        Some(v) => Some(
+            v.to_str()
+                .ok()
+                .and_then(|v| v.trim().parse::<u64>().ok())
+                .ok_or_else(|| {
+                    bad("`X-Frame-Index` must be the frame's index in the session, from 0")
+                })?,
+        ),
+    };
+    Ok(StepHeaders {
+        time,
+        executed,
+        index,
+    })
+}
+
+/// With `X-Frame-Index`: the answer again if the frame is the one just committed (a
+/// retry whose first answer was lost), or a 409 if it is not the next one.
+fn resent(
+    id: &str,
+    session: &crate::sessions::Session,
+    h: &StepHeaders,
+    decide: bool,
+) -> Result<Option<Response>, ApiError> {
+    let Some(index) = h.index else {
+        return Ok(None);
+    };
+    let held = session.memory.len() as u64;
+    if let Some(last) = &session.last
+        && index + 1 == held
+        && last.frame as u64 == index
+        && last.time.to_bits() == h.time.to_bits()
+        && last.answer.is_some() == decide
+    {
+        return Ok(Some(match &last.answer {
+            Some(answer) => axum::Json(answer.clone()).into_response(),
+            None => StatusCode::NO_CONTENT.into_response(),
+        }));
+    }
+    if index == held {
+        return Ok(None);
+    }
+    Err(ApiError::invalid(
+        StatusCode::CONFLICT,
+        format!(
+            "`X-Frame-Index` {index}, but session {id:?} holds {held} frames: the next one is {held}"
+        ),
+    ))
 }
 
 /// Executed action text as canonical text ("" for none).
@@ -316,6 +368,10 @@ async fn run_step(
     slot.touch();
     let t0 = Instant::now();
     let headers = step_headers(request.headers())?;
+    if let Some(again) = resent(id, &session, &headers, decide)? {
+        return Ok(again);
+    }
+    let time = headers.time;
     let max_frames = s.config.max_session_frames;
     if session.memory.len() >= max_frames {
         return Err(ApiError::coded(
@@ -338,6 +394,11 @@ async fn run_step(
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
     let Some(messages) = prepared.messages else {
         session.memory = prepared.memory;
+        session.last = Some(crate::sessions::Committed {
+            frame: session.memory.len() - 1,
+            time,
+            answer: None,
+        });
         slot.touch();
         return Ok(StatusCode::NO_CONTENT.into_response());
     };
@@ -349,8 +410,14 @@ async fn run_step(
     let frame_index = prepared.memory.len() - 1;
     session.memory = prepared.memory;
     session.steps += 1;
+    let answer = answer(&g, session.steps, frame_index, prepare_ms);
+    session.last = Some(crate::sessions::Committed {
+        frame: frame_index,
+        time,
+        answer: Some(answer.clone()),
+    });
     slot.touch();
-    Ok(axum::Json(answer(&g, session.steps, frame_index, prepare_ms)).into_response())
+    Ok(axum::Json(answer).into_response())
 }
 
 async fn generate(

@@ -24,6 +24,20 @@ pub(crate) struct Session {
     /// Sampling for every step; its `seed` is the episode's, each step derives its own.
     pub(crate) options: GenerateOptions,
     pub(crate) steps: u64,
+    /// The last frame committed and its answer: a client that resends it (its answer
+    /// was lost on the way) gets the same answer, and the frame is not added twice.
+    pub(crate) last: Option<Committed>,
+}
+
+/// A committed frame (see [`Session::last`]).
+#[derive(Debug, Clone)]
+pub(crate) struct Committed {
+    /// Its index in the session.
+    pub(crate) frame: usize,
+    /// Its `X-Frame-Time`.
+    pub(crate) time: f64,
+    /// The step's answer; `None` for a frame only recorded.
+    pub(crate) answer: Option<serde_json::Value>,
 }
 
 /// A live session and when it was last used.
