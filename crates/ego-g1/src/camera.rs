@@ -211,7 +211,7 @@ async fn receive(endpoint: String, store: FrameStore) {
         return store.set_error(format!("subscribe: {e}"));
     }
     loop {
-        let msg = match sock.recv().await {
+        let mut msg = match sock.recv().await {
             Ok(m) => m,
             Err(e) => {
                 store.set_error(format!("receive: {e}"));
@@ -219,6 +219,12 @@ async fn receive(endpoint: String, store: FrameStore) {
                 continue;
             }
         };
+        // Only the newest of the messages already here: frames queued while the last was
+        // decoded (a slow CPU) are older than their arrival here, and stamping one with
+        // the time it is taken out would pass a stale frame as fresh.
+        while let Ok(Ok(newer)) = tokio::time::timeout(Duration::ZERO, sock.recv()).await {
+            msg = newer;
+        }
         let t = store.now();
         let bytes: Vec<u8> = msg
             .into_vec()

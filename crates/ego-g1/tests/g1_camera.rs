@@ -53,3 +53,53 @@ fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
     assert!(cam.received() >= 2);
     drop(peer);
 }
+
+#[test]
+fn regression_frames_queued_while_one_decodes_are_skipped_for_the_newest() {
+    // Each queued message was decoded in turn and stamped with the time it was taken
+    // out: behind a slow decoder the robot acted on frames seconds old, stamped fresh.
+    if !have_python("zmq", "g1_camera") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("hd.jpg");
+    image::RgbImage::from_fn(1920, 1080, |x, y| {
+        image::Rgb([(x / 8) as u8, (y / 5) as u8, ((x + y) / 12) as u8])
+    })
+    .save(&path)
+    .unwrap();
+    let count: u64 = 300;
+    let peer = Peer::start(
+        "g1_image_standin.py",
+        &[
+            "--jpeg",
+            path.to_str().unwrap(),
+            "--prefix",
+            "--count",
+            &count.to_string(),
+            "--rate",
+            "1000",
+        ],
+    );
+    let p = peer.port();
+    let clock = Arc::new(SystemClock::new());
+    let mut cam =
+        ImageServerCamera::connect(&format!("tcp://127.0.0.1:{p}"), clock, 10.0, 5.0).unwrap();
+    cam.capture().unwrap();
+    // Wait until the camera has taken in everything it will.
+    let mut last = (cam.received(), Instant::now());
+    while last.1.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(100));
+        if cam.received() != last.0 {
+            last = (cam.received(), Instant::now());
+        }
+    }
+    let f = cam.capture().unwrap();
+    assert_eq!(f.id, 1000 + count - 1, "the newest frame");
+    assert!(
+        cam.received() < count / 2,
+        "{} of {count} frames decoded one by one",
+        cam.received()
+    );
+    drop(peer);
+}
