@@ -180,19 +180,9 @@ fn peers_ready(test: &str) -> bool {
 /// stand-in (log in `dir/dds.jsonl`) and an image-server stand-in, deciding by
 /// replaying `replay` (unless `extra` has a `--policy`); `extra` flags are appended,
 /// `standin` flags go to the stand-in.
+/// `run` is what runs the command, given its arguments, while the stand-ins live
+/// (`egoactor` waits for it).
 fn robot_episode(
-    dir: &std::path::Path,
-    domain: &str,
-    replay: &str,
-    extra: &[&str],
-    standin: &[&str],
-    enable: bool,
-) -> Output {
-    robot_episode_with(dir, domain, replay, extra, standin, enable, egoactor)
-}
-
-/// [`robot_episode`], run by `run` (given the arguments) while the stand-ins live.
-fn robot_episode_with(
     dir: &std::path::Path,
     domain: &str,
     replay: &str,
@@ -285,6 +275,7 @@ fn a_robot_episode_on_loopback() {
         &[],
         &[],
         true,
+        egoactor,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -391,6 +382,7 @@ fn a_robot_episode_with_gr00t_on_the_arms_and_hands() {
         // The arm stand-in publishes rt/lowstate, as the robot does: one publisher.
         &["--lowstate-rate", "0"],
         true,
+        egoactor,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -455,6 +447,7 @@ fn a_native_policy_drives_the_robot_path_and_an_unusable_answer_moves_nothing() 
         ],
         &[],
         true,
+        egoactor,
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -490,6 +483,7 @@ fn without_enable_gr00t_never_gets_the_arms() {
         &["--gr00t", &url, "--max-steps", "1"],
         &["--lowstate-rate", "0"],
         false,
+        egoactor,
     );
     let (stdout, stderr) = (
         String::from_utf8_lossy(&out.stdout),
@@ -527,6 +521,7 @@ fn a_robot_that_tips_over_mid_walk_is_stopped_and_disarmed() {
         &["--max-steps", "3"],
         &["--tip-over-after", "7"],
         true,
+        egoactor,
     );
     let (stdout, stderr) = (
         String::from_utf8_lossy(&out.stdout),
@@ -579,7 +574,7 @@ fn ctrl_c_stops_a_walking_robot_and_ends_the_episode() {
         })
     };
     let t = std::time::Instant::now();
-    let out = robot_episode_with(
+    let out = robot_episode(
         &dir,
         "35",
         // About 10 s of walking at the G1's speeds, then more.

@@ -163,18 +163,24 @@ fn an_interval_ending_before_its_start_names_file_and_line() {
     );
 }
 
-#[test]
-fn a_missing_frame_names_the_intervals_line_and_the_file() {
+/// The fixture's frames of video v1 copied into a new root (`videos/v1/fpv1`), but for
+/// `leave_out`: the root and the frames' folder.
+fn frames_copy(leave_out: Option<&str>) -> (tempfile::TempDir, std::path::PathBuf) {
     let root = tempfile::tempdir().unwrap();
-    let src = data("egotaskqa/videos/v1/fpv1");
     let dst = root.path().join("videos/v1/fpv1");
     std::fs::create_dir_all(&dst).unwrap();
-    for e in std::fs::read_dir(&src).unwrap() {
+    for e in std::fs::read_dir(data("egotaskqa/videos/v1/fpv1")).unwrap() {
         let p = e.unwrap().path();
-        if !p.ends_with("img_00066.jpg") {
+        if leave_out.is_none_or(|name| !p.ends_with(name)) {
             std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
         }
     }
+    (root, dst)
+}
+
+#[test]
+fn a_missing_frame_names_the_intervals_line_and_the_file() {
+    let (root, _) = frames_copy(Some("img_00066.jpg"));
     let mut c = config(false);
     c.frames = root.path().to_path_buf();
     let out = tempfile::tempdir().unwrap();
@@ -227,14 +233,7 @@ fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
 fn regression_a_stray_frame_number_does_not_make_the_video_that_long() {
     // One stray `img_99999999999999.jpg` made the video 1e14 frames long, and an interval
     // near its end a loop over all of them (3 GB, then out of memory).
-    let root = tempfile::tempdir().unwrap();
-    let src = data("egotaskqa/videos/v1/fpv1");
-    let dst = root.path().join("videos/v1/fpv1");
-    std::fs::create_dir_all(&dst).unwrap();
-    for e in std::fs::read_dir(&src).unwrap() {
-        let p = e.unwrap().path();
-        std::fs::copy(&p, dst.join(p.file_name().unwrap())).unwrap();
-    }
+    let (root, dst) = frames_copy(None);
     std::fs::write(dst.join("img_99999999999999.jpg"), b"").unwrap();
     let intervals = root.path().join("stray.json");
     std::fs::write(

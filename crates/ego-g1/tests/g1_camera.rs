@@ -11,32 +11,44 @@ use common::{Peer, have_python};
 use ego_g1::ImageServerCamera;
 use ego_runtime::{Camera, SystemClock};
 
-#[test]
-fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
+/// A camera on an image-server stand-in sending `image` (id-prefixed) `count` times
+/// at `rate` per second; `None` without Python's zmq.
+fn camera_on(
+    image: &image::RgbImage,
+    count: u64,
+    rate: u32,
+    max_age_s: f64,
+) -> Option<(Peer, ImageServerCamera, tempfile::TempDir)> {
     if !have_python("zmq", "g1_camera") {
-        return;
+        return None;
     }
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("frame.jpg");
-    image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([x as u8 * 4, y as u8 * 5, 128]))
-        .save(&path)
-        .unwrap();
-    let peer = Peer::start(
-        "g1_image_standin.py",
-        &[
-            "--jpeg",
-            path.to_str().unwrap(),
-            "--prefix",
-            "--count",
-            "30",
-            "--rate",
-            "30",
-        ],
-    );
-    let p = peer.port();
+    image.save(&path).unwrap();
+    let (count, rate) = (count.to_string(), rate.to_string());
+    let args = [
+        "--jpeg",
+        path.to_str().unwrap(),
+        "--prefix",
+        "--count",
+        &count,
+        "--rate",
+        &rate,
+    ];
+    let peer = Peer::start("g1_image_standin.py", &args);
+    let endpoint = format!("tcp://127.0.0.1:{}", peer.port());
     let clock = Arc::new(SystemClock::new());
-    let mut cam =
-        ImageServerCamera::connect(&format!("tcp://127.0.0.1:{p}"), clock, 0.3, 5.0).unwrap();
+    let cam = ImageServerCamera::connect(&endpoint, clock, max_age_s, 5.0).unwrap();
+    Some((peer, cam, dir))
+}
+
+#[test]
+fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
+    let image =
+        image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([x as u8 * 4, y as u8 * 5, 128]));
+    let Some((peer, mut cam, _dir)) = camera_on(&image, 30, 30, 0.3) else {
+        return;
+    };
     let f = cam.capture().unwrap();
     assert_eq!((f.image.width(), f.image.height()), (64, 48));
     assert!(f.id >= 1000, "the server's frame id: {}", f.id);
@@ -58,33 +70,13 @@ fn frames_arrive_with_ids_and_a_silent_server_goes_stale() {
 fn regression_frames_queued_while_one_decodes_are_skipped_for_the_newest() {
     // Each queued message was decoded in turn and stamped with the time it was taken
     // out: behind a slow decoder the robot acted on frames seconds old, stamped fresh.
-    if !have_python("zmq", "g1_camera") {
-        return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("hd.jpg");
-    image::RgbImage::from_fn(1920, 1080, |x, y| {
+    let image = image::RgbImage::from_fn(1920, 1080, |x, y| {
         image::Rgb([(x / 8) as u8, (y / 5) as u8, ((x + y) / 12) as u8])
-    })
-    .save(&path)
-    .unwrap();
+    });
     let count: u64 = 300;
-    let peer = Peer::start(
-        "g1_image_standin.py",
-        &[
-            "--jpeg",
-            path.to_str().unwrap(),
-            "--prefix",
-            "--count",
-            &count.to_string(),
-            "--rate",
-            "1000",
-        ],
-    );
-    let p = peer.port();
-    let clock = Arc::new(SystemClock::new());
-    let mut cam =
-        ImageServerCamera::connect(&format!("tcp://127.0.0.1:{p}"), clock, 10.0, 5.0).unwrap();
+    let Some((peer, mut cam, _dir)) = camera_on(&image, count, 1000, 10.0) else {
+        return;
+    };
     cam.capture().unwrap();
     // Wait until the camera has taken in everything it will.
     let mut last = (cam.received(), Instant::now());

@@ -36,25 +36,30 @@ fn server(delay_first: &str) -> Option<(Peer, String)> {
     Some((peer, ep))
 }
 
-#[test]
-fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
-    let Some((peer, ep)) = server("0") else {
-        return;
-    };
-    let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
+/// A manipulator of `chunks` chunks on a recording arm, asking the server at `ep`.
+fn manipulator(ep: &str, chunks: usize) -> Gr00tManipulator<RecordingArm> {
+    let mut client = Gr00tClient::new(ep, 5.0).unwrap();
     client.ping().unwrap();
     let arm = RecordingArm {
         finished: 0,
         state: vec![vec![0.0; 7]; 4],
         chunks: Vec::new(),
     };
-    let m = Gr00tManipulator::new(
+    Gr00tManipulator::new(
         client,
         G1DataConfig::default(),
         Box::new(StillCamera(0)),
         arm,
-        2,
-    );
+        chunks,
+    )
+}
+
+#[test]
+fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
+    let Some((peer, ep)) = server("0") else {
+        return;
+    };
+    let m = manipulator(&ep, 2);
     let mut skills = G1Skills::new(
         Arc::new(Recorder::new()),
         Arc::new(ManualClock::new()),
@@ -158,22 +163,8 @@ fn a_raised_stop_ends_a_manipulation_before_its_next_chunk_and_releases_the_arms
     let Some((peer, ep)) = server("0") else {
         return;
     };
-    let mut client = Gr00tClient::new(&ep, 5.0).unwrap();
-    client.ping().unwrap();
-    let arm = RecordingArm {
-        finished: 0,
-        state: vec![vec![0.0; 7]; 4],
-        chunks: Vec::new(),
-    };
     let stop = ego_runtime::StopHandle::new();
-    let mut m = Gr00tManipulator::new(
-        client,
-        G1DataConfig::default(),
-        Box::new(StillCamera(0)),
-        arm,
-        3,
-    )
-    .with_stop(stop.clone());
+    let mut m = manipulator(&ep, 3).with_stop(stop.clone());
     stop.raise(ego_runtime::StopCause::Requested("operator".into()));
     let e = ego_g1::Manipulator::run(&mut m, "Pick up the cup")
         .unwrap_err()

@@ -503,6 +503,17 @@ fn a_well_formed_answer_that_cannot_be_read_is_said_as_it_is_and_not_retried() {
     }
 }
 
+/// An episode's first frame, for a session policy.
+fn first_step() -> ego_policy::FrameStep {
+    ego_policy::FrameStep {
+        instruction: "Find the door".into(),
+        index: 0,
+        t: 0.0,
+        image: ego_policy::CameraImage::Pixels(std::sync::Arc::new(frame(0))),
+        executed: None,
+    }
+}
+
 #[test]
 fn regression_a_session_id_that_is_not_one_plain_path_segment_is_refused() {
     // The id goes into the step URLs as it is: `../x` sent the frame to another path.
@@ -512,14 +523,7 @@ fn regression_a_session_id_that_is_not_one_plain_path_segment_is_refused() {
             serde_json::json!({"id": id, "expires_in": 300}).to_string(),
         )]);
         let mut policy = ego_policy::SessionPolicy::new(config(&url)).unwrap();
-        let step = ego_policy::FrameStep {
-            instruction: "Find the door".into(),
-            index: 0,
-            t: 0.0,
-            image: ego_policy::CameraImage::Pixels(std::sync::Arc::new(frame(0))),
-            executed: None,
-        };
-        let e = policy.decide_frame(&step).unwrap_err().to_string();
+        let e = policy.decide_frame(&first_step()).unwrap_err().to_string();
         assert!(e.contains("session `id`"), "{id:?}: {e}");
         let got: Vec<Got> = rx.try_iter().collect();
         assert_eq!(got.len(), 1, "{id:?}: only the open was sent");
@@ -542,14 +546,7 @@ fn regression_an_answer_for_another_frame_is_refused_and_the_frame_index_is_sent
         ),
     ]);
     let mut policy = ego_policy::SessionPolicy::new(config(&url)).unwrap();
-    let step = ego_policy::FrameStep {
-        instruction: "Find the door".into(),
-        index: 0,
-        t: 0.0,
-        image: ego_policy::CameraImage::Pixels(std::sync::Arc::new(frame(0))),
-        executed: None,
-    };
-    let e = policy.decide_frame(&step).unwrap_err().to_string();
+    let e = policy.decide_frame(&first_step()).unwrap_err().to_string();
     assert!(e.contains("for frame Some(1) of the session, not 0"), "{e}");
     let got: Vec<Got> = rx.try_iter().collect();
     assert_eq!(
