@@ -116,17 +116,25 @@ fn two_benchmarks_with_one_seed_write_identical_records() {
                 "--seed",
                 "5",
                 "--out",
-                d.path().to_str().unwrap(),
+                d.path().join(policy).to_str().unwrap(),
             ]);
             assert!(o.status.success(), "{}", text(&o.stderr));
         }
-        let episodes = dirs[0].path().join("episodes");
+        let episodes = dirs[0].path().join(policy).join("episodes");
         let mut compared = 0;
         for e in std::fs::read_dir(&episodes).unwrap() {
             let id = e.unwrap().file_name();
             for f in ["steps.jsonl", "episode.json"] {
                 let a = std::fs::read(episodes.join(&id).join(f)).unwrap();
-                let b = std::fs::read(dirs[1].path().join("episodes").join(&id).join(f)).unwrap();
+                let b = std::fs::read(
+                    dirs[1]
+                        .path()
+                        .join(policy)
+                        .join("episodes")
+                        .join(&id)
+                        .join(f),
+                )
+                .unwrap();
                 assert!(
                     a == b,
                     "{policy}: {id:?}/{f} differs between two runs of one seed"
@@ -137,7 +145,7 @@ fn two_benchmarks_with_one_seed_write_identical_records() {
         assert!(compared >= 8, "{compared}");
         let report = |d: &tempfile::TempDir| {
             let mut v: serde_json::Value = serde_json::from_str(
-                &std::fs::read_to_string(d.path().join("report.json")).unwrap(),
+                &std::fs::read_to_string(d.path().join(policy).join("report.json")).unwrap(),
             )
             .unwrap();
             without_timings(&mut v);
@@ -150,7 +158,7 @@ fn two_benchmarks_with_one_seed_write_identical_records() {
         std::fs::read_to_string(
             dirs[0]
                 .path()
-                .join(format!("episodes/traverse-5-0-run{run}/steps.jsonl")),
+                .join(format!("random/episodes/traverse-5-0-run{run}/steps.jsonl")),
         )
         .unwrap()
     };
@@ -429,6 +437,10 @@ fn three_shards_merged_equal_one_run() {
         [4, 3, 3]
     );
 
+    // A folder no shard.json names (left by an earlier run) is not merged.
+    let left_over = shards[1].join("episodes/left-over-run1");
+    std::fs::create_dir_all(&left_over).unwrap();
+    std::fs::write(left_over.join("episode.json"), "{}").unwrap();
     let merged = root.path().join("merged");
     let mut args = vec!["bench", "merge"];
     let names: Vec<String> = shards
@@ -532,4 +544,51 @@ fn merges_of_missing_or_foreign_shards_are_refused_by_name() {
         "{}",
         text(&o.stderr)
     );
+}
+
+#[test]
+fn regression_a_folder_that_holds_a_run_is_refused_not_mixed_into() {
+    // A second run into the same --out left the first run's episodes beside its own:
+    // report.html showed 3 episodes where report.json counted 1.
+    let out = tempfile::tempdir().unwrap();
+    let run = |episodes: &str| {
+        egoactor(&[
+            "bench",
+            "--suite",
+            "traverse",
+            "--policy",
+            "oracle",
+            "--episodes",
+            episodes,
+            "--runs",
+            "1",
+            "--out",
+            out.path().to_str().unwrap(),
+        ])
+    };
+    // A run cut short left a folder (no shard.json yet): the rerun goes ahead, and the
+    // page shows only the runs its shard.json names.
+    let stale = out.path().join("episodes/traverse-9-9-run1");
+    std::fs::create_dir_all(&stale).unwrap();
+    std::fs::write(stale.join("episode.json"), "{}").unwrap();
+    let first = run("2");
+    assert!(first.status.success(), "{}", text(&first.stderr));
+    let page = std::fs::read_to_string(out.path().join("report.html")).unwrap();
+    assert!(
+        !page.contains("traverse-9-9-run1"),
+        "the stale folder is on the page"
+    );
+    assert!(page.contains("-run1"), "its own runs are");
+    // A finished run is not written over.
+    let o = run("1");
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("already holds a finished benchmark run"),
+        "{}",
+        text(&o.stderr)
+    );
+    let held = std::fs::read_dir(out.path().join("episodes"))
+        .unwrap()
+        .count();
+    assert_eq!(held, 3, "the first run's episodes are untouched");
 }

@@ -79,10 +79,22 @@ fn json_lines(path: &Path) -> Result<Vec<serde_json::Value>> {
 
 fn read_episodes(dir: &Path) -> Result<Vec<EpisodeView>> {
     let root = dir.join("episodes");
+    // The runs `shard.json` names: a folder an earlier run left there is not this one's.
+    let listed = match crate::shard::ShardManifest::read(dir) {
+        Ok(m) => Some(m.episode_ids()),
+        Err(_) if !dir.join("shard.json").exists() => None,
+        Err(e) => return Err(e),
+    };
     let mut ids: Vec<PathBuf> = match std::fs::read_dir(&root) {
         Ok(entries) => entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_dir())
+            .filter(|p| {
+                listed.as_ref().is_none_or(|ids| {
+                    p.file_name()
+                        .is_some_and(|n| ids.contains(&*n.to_string_lossy()))
+                })
+            })
             .collect(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
         Err(source) => return Err(Error::Io { path: root, source }),

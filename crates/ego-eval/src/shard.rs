@@ -71,6 +71,11 @@ pub struct ShardManifest {
 }
 
 impl ShardManifest {
+    /// The episode runs it holds, by their folder names under `episodes/`.
+    pub fn episode_ids(&self) -> std::collections::BTreeSet<String> {
+        self.results.iter().map(|r| r.outcome.id.clone()).collect()
+    }
+
     /// The manifest of `shard` for its `results` (each with its job index).
     pub fn new(
         shard: Shard,
@@ -202,8 +207,12 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<(Report, ShardManife
             reference.jobs
         )));
     }
-    for dir in dirs {
-        copy_episodes(&dir.join("episodes"), &out.join("episodes"))?;
+    for (dir, m) in dirs.iter().zip(&manifests) {
+        copy_episodes(
+            &dir.join("episodes"),
+            &out.join("episodes"),
+            &m.episode_ids(),
+        )?;
     }
     let key = &reference.key;
     let field = |k: &str| key.get(k).cloned().unwrap_or_default();
@@ -234,9 +243,10 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     }
 }
 
-/// Copies every episode folder in `from` into `to`; one that is already there came
-/// from another shard.
-fn copy_episodes(from: &Path, to: &Path) -> Result<()> {
+/// Copies the episode folders in `from` named in `ids` into `to` (any other is not this
+/// shard's run: a folder an earlier run left); one that is already there came from
+/// another shard.
+fn copy_episodes(from: &Path, to: &Path, ids: &std::collections::BTreeSet<String>) -> Result<()> {
     if !from.is_dir() {
         return Ok(());
     }
@@ -246,6 +256,7 @@ fn copy_episodes(from: &Path, to: &Path) -> Result<()> {
         .collect::<std::io::Result<Vec<_>>>()
         .map_err(io_err(from))?;
     entries.sort_by_key(std::fs::DirEntry::file_name);
+    entries.retain(|e| ids.contains(&*e.file_name().to_string_lossy()));
     for e in entries {
         let target = to.join(e.file_name());
         if target.exists() {

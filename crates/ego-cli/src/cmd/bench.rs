@@ -178,6 +178,15 @@ impl BenchArgs {
             noise: self.agent.noise()?,
             save_frames: self.frames.save_frames,
         };
+        // A finished run is not written over (a run cut short, with no shard.json yet,
+        // is: a cluster job's retry runs the same episodes again). The page and a merge
+        // show only the runs shard.json names, whatever else is in episodes/.
+        if out_dir.join("shard.json").exists() {
+            anyhow::bail!(
+                "{} already holds a finished benchmark run: give a new --out, or remove it first",
+                out_dir.display()
+            );
+        }
         std::fs::create_dir_all(&out_dir)
             .with_context(|| format!("creating {}", out_dir.display()))?;
         let episodes = match &vlnce {
