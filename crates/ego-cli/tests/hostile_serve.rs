@@ -413,3 +413,39 @@ fn regression_an_idle_http2_connection_is_closed_at_the_header_timeout() {
     let (status, _, _) = server.post(NORMAL);
     assert_eq!(status, 200, "a slot is free again");
 }
+
+#[test]
+fn regression_request_bodies_held_at_once_are_bounded() {
+    // Every request's body was buffered up to --max-request-bytes with no bound over all
+    // of them: 256 connections x 8 streams x 64 MiB.
+    let server = Server::start(&[
+        "--max-request-bytes",
+        "1048576",
+        "--max-buffered-bytes",
+        "2097152",
+        "--body-timeout",
+        "3",
+    ]);
+    let mut stalled: Vec<TcpStream> = (0..2)
+        .map(|_| {
+            let mut s = server.connect(Duration::from_secs(10));
+            s.write_all(
+                b"POST /v1/chat/completions HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 1048576\r\n\r\n{",
+            )
+            .unwrap();
+            s
+        })
+        .collect();
+    std::thread::sleep(Duration::from_millis(500));
+    let (status, head, body) = server.post(NORMAL);
+    assert_eq!(status, 503, "{head}{body}");
+    assert!(body.contains("request bodies"), "{body}");
+    assert!(head.to_ascii_lowercase().contains("retry-after"), "{head}");
+    // Their body timeout ends the two stalled requests and gives their share back.
+    for s in &mut stalled {
+        let got = read_until_closed(s).unwrap_or_default();
+        assert!(got.starts_with("HTTP/1.1 408"), "{got}");
+    }
+    let (status, _, _) = server.post(NORMAL);
+    assert_eq!(status, 200);
+}

@@ -31,6 +31,27 @@ pub(crate) struct AppState {
     /// Chat requests decoding their images at once (one per core): with
     /// [`decode_limit`], what the server holds in decoded images is bounded.
     pub(crate) decoding: tokio::sync::Semaphore,
+    /// Request bodies held at once, in kibibytes ([`ServeConfig::max_buffered_bytes`]).
+    pub(crate) buffered: tokio::sync::Semaphore,
+}
+
+/// A request body and its share of [`AppState::buffered`], held while it is alive.
+pub(crate) struct RequestBody<'a> {
+    pub(crate) bytes: axum::body::Bytes,
+    pub(crate) budget: tokio::sync::SemaphorePermit<'a>,
+}
+
+impl std::ops::Deref for RequestBody<'_> {
+    type Target = [u8];
+
+    fn deref(&self) -> &[u8] {
+        &self.bytes
+    }
+}
+
+/// Kibibytes, rounded up: the unit of [`AppState::buffered`].
+pub(crate) fn kib(bytes: usize) -> u32 {
+    u32::try_from(bytes.div_ceil(1024)).unwrap_or(u32::MAX)
 }
 
 /// Most pixels one image of a chat request with `images` images may decode to: the
@@ -165,11 +186,9 @@ fn options(
     sampling(&fields, defaults, max_tokens)
 }
 
-/// The body, within the size limit and the body timeout.
-pub(crate) async fn read_body(
-    request: Request,
-    config: &ServeConfig,
-) -> Result<axum::body::Bytes, ApiError> {
+/// The body, within the size limit, the body timeout and the bytes all bodies may hold.
+pub(crate) async fn read_body(request: Request, s: &AppState) -> Result<RequestBody<'_>, ApiError> {
+    let config = &s.config;
     let limit = config.max_request_bytes;
     let too_big = || {
         ApiError::invalid(
@@ -185,6 +204,16 @@ pub(crate) async fn read_body(
     if declared.is_some_and(|n| n > limit as u64) {
         return Err(too_big());
     }
+    let share = declared.map_or(limit, |n| usize::try_from(n).unwrap_or(limit));
+    let budget = s.buffered.try_acquire_many(kib(share)).map_err(|_| {
+        ApiError::busy(
+            1,
+            format!(
+                "the server holds {} bytes of request bodies already, the most it buffers at once",
+                config.max_buffered_bytes.max(limit)
+            ),
+        )
+    })?;
     let read = axum::body::to_bytes(request.into_body(), limit);
     match tokio::time::timeout(config.body_timeout, read).await {
         Err(_) => Err(ApiError::invalid(
@@ -194,7 +223,7 @@ pub(crate) async fn read_body(
                 config.body_timeout.as_secs_f64()
             ),
         )),
-        Ok(Ok(bytes)) => Ok(bytes),
+        Ok(Ok(bytes)) => Ok(RequestBody { bytes, budget }),
         Ok(Err(e)) if is_length_limit(&e) => Err(too_big()),
         Ok(Err(e)) => Err(ApiError::invalid(
             StatusCode::BAD_REQUEST,
@@ -225,10 +254,13 @@ async fn chat(State(s): State<Arc<AppState>>, request: Request) -> Response {
 }
 
 async fn answer(s: &Arc<AppState>, request: Request) -> Result<Response, ApiError> {
-    let body = read_body(request, &s.config).await?;
-    let req = ego_context::ChatRequest::from_json(&body)
+    let RequestBody {
+        bytes,
+        budget: _held,
+    } = read_body(request, s).await?;
+    let req = ego_context::ChatRequest::from_json(&bytes)
         .map_err(|e| ApiError::invalid(StatusCode::BAD_REQUEST, e.to_string()))?;
-    drop(body);
+    drop(bytes);
     if !req.model.is_empty() && req.model != s.queue.model() {
         return Err(ApiError::coded(
             StatusCode::NOT_FOUND,

@@ -13,6 +13,11 @@ pub struct ServeConfig {
     pub addr: SocketAddr,
     /// Largest request body, bytes (413 past it).
     pub max_request_bytes: usize,
+    /// Request bodies the server holds at once, bytes (503 with `Retry-After` past it):
+    /// each request's share is taken before its body is read (its `Content-Length`, or
+    /// `max_request_bytes` when it has none) and held until it is answered. Never less
+    /// than `max_request_bytes`.
+    pub max_buffered_bytes: usize,
     /// Largest `max_tokens` a request may ask for (400 past it).
     pub max_tokens: usize,
     /// Images, pixels per image after the processor's resize, and prompt tokens
@@ -55,6 +60,7 @@ impl Default for ServeConfig {
         ServeConfig {
             addr: SocketAddr::from(([127, 0, 0, 1], 8000)),
             max_request_bytes: 64 << 20,
+            max_buffered_bytes: 1 << 30,
             max_tokens: 4096,
             prompt: PromptLimits {
                 max_images: DEFAULT_MAX_IMAGES,

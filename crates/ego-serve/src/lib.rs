@@ -80,6 +80,9 @@ pub fn serve(
         decoding: tokio::sync::Semaphore::new(
             std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
         ),
+        buffered: tokio::sync::Semaphore::new(api::kib(
+            config.max_buffered_bytes.max(config.max_request_bytes),
+        ) as usize),
     };
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::from_std(listener)?;

@@ -59,7 +59,7 @@ pub(crate) async fn open(State(s): State<Arc<AppState>>, request: Request) -> Re
 }
 
 async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, ApiError> {
-    let body = read_body(request, &s.config).await?;
+    let body = read_body(request, s).await?;
     let req: OpenRequest = serde_json::from_slice(&body)
         .map_err(|e| bad(format!("the body is not a session request: {e}")))?;
     if let Some(m) = req.model.as_deref().filter(|m| *m != s.queue.model()) {
@@ -382,7 +382,10 @@ async fn run_step(
             ),
         ));
     }
-    let frame = read_body(request, &s.config).await?;
+    let crate::api::RequestBody {
+        bytes: frame,
+        budget: _held,
+    } = read_body(request, s).await?;
     let memory = session.memory.clone();
     let max_pixels = crate::api::decode_limit(1, &s.config.prompt);
     let sid = id.to_string();

@@ -35,6 +35,10 @@ pub struct Args {
     /// Largest request body accepted, bytes (413 past it).
     #[arg(long, default_value_t = 64 << 20, value_parser = clap::value_parser!(u64).range(1024..=(1 << 32)))]
     pub max_request_bytes: u64,
+    /// Request bodies held at once, bytes (503 past it; never less than
+    /// --max-request-bytes): each request's share is taken before its body is read.
+    #[arg(long, default_value_t = 1 << 30, value_parser = clap::value_parser!(u64).range(1024..=(1 << 40)))]
+    pub max_buffered_bytes: u64,
     /// Largest `max_tokens` a request may ask for.
     #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
     pub max_tokens_limit: u64,
@@ -83,6 +87,7 @@ impl Args {
         ServeConfig {
             addr: self.addr,
             max_request_bytes: self.max_request_bytes as usize,
+            max_buffered_bytes: usize::try_from(self.max_buffered_bytes).unwrap_or(usize::MAX),
             max_tokens: self.max_tokens_limit as usize,
             prompt: PromptLimits {
                 max_images: self.max_images as usize,
