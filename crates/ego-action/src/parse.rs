@@ -1254,8 +1254,20 @@ mod tests {
 
     #[test]
     fn regression_a_run_of_separators_is_refused_not_weighed_for_ever() {
-        let at_limit = format!("Pick up a{}", " ,".repeat(MAX_SOFT_SEPARATORS));
-        assert_eq!(p(&at_limit), "Pick up a");
+        // `, x` repeated: exactly one `, ` separator each.
+        let at_limit = format!("Pick up a{}", ", x".repeat(MAX_SOFT_SEPARATORS));
+        assert!(
+            parse(&at_limit).is_ok(),
+            "{:?}",
+            parse(&at_limit).map_err(|e| e.kind)
+        );
+        let past = format!("Pick up a{}", ", x".repeat(MAX_SOFT_SEPARATORS + 1));
+        assert_eq!(
+            kind(&past),
+            ParseErrorKind::TooManySeparators {
+                limit: MAX_SOFT_SEPARATORS
+            }
+        );
         let over = format!("Pick up a{}", " ,".repeat(30_000));
         assert_eq!(
             kind(&over),

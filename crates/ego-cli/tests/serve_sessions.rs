@@ -478,7 +478,11 @@ fn regression_a_step_sent_again_gets_its_answer_again_and_is_not_added_twice() {
     assert_eq!(status, 200, "{again}");
     assert_eq!(again, first, "the same answer, timings and all");
     assert_eq!(state(&server, &id).1["frames"], 1, "added once");
-    for (index, why) in [(0, "not the frame just answered"), (2, "past the next")] {
+    for (index, why) in [
+        (0, "not the frame just answered"),
+        (2, "past the next"),
+        (u64::MAX, "the largest"),
+    ] {
         let (status, v) = post(index, 1.5, Some("Move forward 0.30 meters"), 1);
         assert_eq!(status, 409, "{why}: {v}");
         assert!(v.to_string().contains("the next one is 1"), "{v}");

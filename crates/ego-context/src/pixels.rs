@@ -239,12 +239,68 @@ fn probe(bytes: &[u8], origin: &str) -> Result<(ImageFormat, u32, u32)> {
     Ok((format, w, h))
 }
 
-/// Whether JPEG bytes end with the end-of-image marker (FF D9), after any zero padding:
-/// a file cut short (a copy that stopped, a frame lost in transit) has a header that
-/// reads and no end, and the decoder would fill the rest with grey.
+/// Whether a JPEG's data runs to its end-of-image marker (FF D9): a file cut short (a
+/// copy that stopped, a frame lost in transit) has a header that reads and no end, and
+/// the decoder would fill the rest with grey. The marker segments are walked from the
+/// start by their lengths (an EXIF thumbnail in APP1, with an end marker of its own, is
+/// passed over whole), then each scan's data up to its next marker; what follows the end
+/// marker (padding, a Motion Photo's video) is not read.
 fn ends_a_jpeg(bytes: &[u8]) -> bool {
-    let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
-    bytes[..end].ends_with(&[0xff, 0xd9])
+    let n = bytes.len();
+    let mut i = 2; // after SOI
+    loop {
+        if bytes.get(i) != Some(&0xFF) {
+            return false;
+        }
+        while bytes.get(i) == Some(&0xFF) {
+            i += 1; // fill bytes
+        }
+        let Some(&code) = bytes.get(i) else {
+            return false;
+        };
+        i += 1;
+        match code {
+            0xD9 => return true,
+            // Markers without a length: restarts and TEM.
+            0x01 | 0xD0..=0xD7 => continue,
+            _ => {}
+        }
+        let (Some(&hi), Some(&lo)) = (bytes.get(i), bytes.get(i + 1)) else {
+            return false;
+        };
+        let len = usize::from(u16::from_be_bytes([hi, lo]));
+        if len < 2 {
+            return false;
+        }
+        i += len;
+        if code == 0xDA {
+            // A scan's data: up to the first FF that is neither stuffing (FF 00) nor a
+            // restart marker (FF D0..D7).
+            loop {
+                let Some(k) = bytes
+                    .get(i..)
+                    .and_then(|rest| rest.iter().position(|&b| b == 0xFF))
+                else {
+                    return false;
+                };
+                let mut j = i + k + 1;
+                while bytes.get(j) == Some(&0xFF) {
+                    j += 1;
+                }
+                match bytes.get(j) {
+                    None => return false,
+                    Some(0x00 | 0xD0..=0xD7) => i = j + 1,
+                    Some(_) => {
+                        i = j - 1;
+                        break;
+                    }
+                }
+            }
+        }
+        if i >= n {
+            return false;
+        }
+    }
 }
 
 /// Brings encoded image bytes (any format `image` reads) to `target_height`
@@ -456,10 +512,28 @@ mod tests {
                 "{keep} bytes decoded"
             );
         }
-        // Zero padding after the end marker (some cameras' buffers) still passes.
-        let mut padded = whole.jpeg().to_vec();
-        padded.extend([0u8; 16]);
-        let got = prepare_bytes(padded.clone(), 480, &ImageOptions::default(), "p.jpg").unwrap();
-        assert_eq!(got.jpeg(), padded.as_slice());
+        // What follows the end marker is not read: zero padding (some cameras' buffers),
+        // or bytes that are not a JPEG at all (a Motion Photo's video).
+        for tail in [vec![0u8; 16], b"ftypmp42\xff\xda\x00\x10 no end".to_vec()] {
+            let mut longer = whole.jpeg().to_vec();
+            longer.extend(&tail);
+            let got =
+                prepare_bytes(longer.clone(), 480, &ImageOptions::default(), "p.jpg").unwrap();
+            assert_eq!(got.jpeg(), longer.as_slice());
+        }
+        // An EXIF thumbnail's own end marker does not stand for the main image's.
+        let thumb = scale_and_encode(&gradient(32, 24), 24, 90).unwrap();
+        let mut app1 = b"Exif\0\0".to_vec();
+        app1.extend(thumb.jpeg());
+        let mut with_thumb = vec![0xFF, 0xD8, 0xFF, 0xE1];
+        with_thumb.extend(u16::try_from(app1.len() + 2).unwrap().to_be_bytes());
+        with_thumb.extend(&app1);
+        with_thumb.extend(&whole.jpeg()[2..]);
+        assert!(ends_a_jpeg(&with_thumb));
+        let cut = &with_thumb[..with_thumb.len() - whole.jpeg().len() / 2];
+        assert!(
+            !ends_a_jpeg(cut),
+            "a main image cut short behind a whole thumbnail"
+        );
     }
 }

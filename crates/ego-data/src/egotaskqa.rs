@@ -363,7 +363,7 @@ fn unit_samples(config: &EgoTaskQaConfig, u: &Unit, cx: &mut UnitContext<'_>) ->
     for a in &u.actions {
         if a.start < frames.run && a.end <= frames.run {
             actions.push(a.clone());
-        } else if a.end > frames.highest {
+        } else if a.start >= frames.highest || a.end > frames.highest {
             cx.skip("action_beyond_last_frame");
         } else {
             // Inside the video but past a gap in its frames: the first missing one.

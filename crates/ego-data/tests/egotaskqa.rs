@@ -262,3 +262,25 @@ fn regression_a_stray_frame_number_does_not_make_the_video_that_long() {
     );
     assert!(m.samples > 0);
 }
+
+#[test]
+fn an_empty_action_at_the_last_frame_is_skipped_as_before() {
+    let root = tempfile::tempdir().unwrap();
+    let intervals = root.path().join("last.json");
+    std::fs::write(
+        &intervals,
+        r#"{"v1": {"P1": [["Open [tank] using [hand]", 70, 80, "t"],
+                          ["Close [tank] using [hand]", 115, 115, "t"]]}}"#,
+    )
+    .unwrap();
+    let mut c = config(false);
+    c.intervals = intervals;
+    let out = tempfile::tempdir().unwrap();
+    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    assert_eq!(
+        m.skipped.get("action_beyond_last_frame"),
+        Some(&1),
+        "{:?}",
+        m.skipped
+    );
+}

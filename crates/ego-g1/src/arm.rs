@@ -95,12 +95,7 @@ impl<A: ArmHand> Gr00tManipulator<A> {
 impl<A: ArmHand> Gr00tManipulator<A> {
     fn chunks(&mut self, task: &str) -> Result<()> {
         for i in 0..self.chunks {
-            if let Some(cause) = self.stop.as_ref().and_then(StopHandle::cause) {
-                return Err(Error::Gr00t {
-                    endpoint: "stop".into(),
-                    message: format!("stopped after {i} of {} chunks: {cause}", self.chunks),
-                });
-            }
+            self.check_stop(i)?;
             let frame = self.camera.capture().map_err(|e| Error::Gr00t {
                 endpoint: "camera".into(),
                 message: e.to_string(),
@@ -111,10 +106,23 @@ impl<A: ArmHand> Gr00tManipulator<A> {
                 task: task.to_string(),
             };
             let chunk = self.client.get_action(&self.config, &obs)?;
+            // Again: a stop raised while the server thought ends it before the chunk plays.
+            self.check_stop(i)?;
             tracing::debug!(chunk = i, "GR00T action chunk");
             self.arm.execute(&chunk)?;
         }
         Ok(())
+    }
+
+    /// An error once the stop is raised, `done` chunks in.
+    fn check_stop(&self, done: usize) -> Result<()> {
+        match self.stop.as_ref().and_then(StopHandle::cause) {
+            Some(cause) => Err(Error::Gr00t {
+                endpoint: "stop".into(),
+                message: format!("stopped after {done} of {} chunks: {cause}", self.chunks),
+            }),
+            None => Ok(()),
+        }
     }
 }
 

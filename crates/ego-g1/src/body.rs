@@ -475,9 +475,10 @@ impl Body for G1Body {
         if !self.is_armed() && !self.moving {
             return Ok(());
         }
-        self.moving = false;
         let req = self.loco.stop_move();
         self.call(&req)?;
+        // Only once it is confirmed: a StopMove that failed is sent again next time.
+        self.moving = false;
         Ok(())
     }
 

@@ -284,10 +284,10 @@ impl Rpc for DdsRpc {
             return Err(e);
         }
         // `clamp` keeps a NaN, and `from_secs_f64` panics on one.
-        let wait = if timeout_s.is_finite() {
-            Duration::from_secs_f64(timeout_s.clamp(0.0, 3600.0))
-        } else {
+        let wait = if timeout_s.is_nan() {
             Duration::ZERO
+        } else {
+            Duration::from_secs_f64(timeout_s.clamp(0.0, 3600.0))
         };
         match rx.recv_timeout(wait) {
             // As unitree_sdk2's client does: a reply for another api is an error (3105).

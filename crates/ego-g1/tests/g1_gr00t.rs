@@ -36,10 +36,13 @@ fn server(delay_first: &str) -> Option<(Peer, String)> {
     Some((peer, ep))
 }
 
-/// A manipulator of `chunks` chunks on a recording arm, asking the server at `ep`.
-fn manipulator(ep: &str, chunks: usize) -> Gr00tManipulator<RecordingArm> {
+/// A manipulator of `chunks` chunks on a recording arm, asking the server at `ep` (pinged
+/// first with `ping`).
+fn manipulator(ep: &str, chunks: usize, ping: bool) -> Gr00tManipulator<RecordingArm> {
     let mut client = Gr00tClient::new(ep, 5.0).unwrap();
-    client.ping().unwrap();
+    if ping {
+        client.ping().unwrap();
+    }
     let arm = RecordingArm {
         finished: 0,
         state: vec![vec![0.0; 7]; 4],
@@ -59,7 +62,7 @@ fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
     let Some((peer, ep)) = server("0") else {
         return;
     };
-    let m = manipulator(&ep, 2);
+    let m = manipulator(&ep, 2, true);
     let mut skills = G1Skills::new(
         Arc::new(Recorder::new()),
         Arc::new(ManualClock::new()),
@@ -164,7 +167,7 @@ fn a_raised_stop_ends_a_manipulation_before_its_next_chunk_and_releases_the_arms
         return;
     };
     let stop = ego_runtime::StopHandle::new();
-    let mut m = manipulator(&ep, 3).with_stop(stop.clone());
+    let mut m = manipulator(&ep, 3, true).with_stop(stop.clone());
     stop.raise(ego_runtime::StopCause::Requested("operator".into()));
     let e = ego_g1::Manipulator::run(&mut m, "Pick up the cup")
         .unwrap_err()
@@ -180,4 +183,27 @@ fn a_raised_stop_ends_a_manipulation_before_its_next_chunk_and_releases_the_arms
         log.iter().all(|e| e["endpoint"] != "get_action"),
         "no action asked for: {log:?}"
     );
+}
+
+#[test]
+fn a_stop_raised_while_the_server_thinks_keeps_its_chunk_from_playing() {
+    // The stop was read only before each request: a chunk asked for before it still
+    // played all its rows.
+    let Some((_peer, ep)) = server("1.0") else {
+        return;
+    };
+    let stop = ego_runtime::StopHandle::new();
+    // Not pinged: the first request, the one the stand-in delays, is the first chunk's.
+    let mut m = manipulator(&ep, 3, false).with_stop(stop.clone());
+    let raiser = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        stop.raise(ego_runtime::StopCause::Requested("operator".into()));
+    });
+    let e = ego_g1::Manipulator::run(&mut m, "Pick up the cup")
+        .unwrap_err()
+        .to_string();
+    raiser.join().unwrap();
+    assert!(e.contains("stopped after 0 of 3 chunks"), "{e}");
+    assert!(m.arm().chunks.is_empty(), "the answered chunk did not play");
+    assert_eq!(m.arm().finished, 1);
 }

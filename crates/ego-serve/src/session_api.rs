@@ -82,7 +82,7 @@ async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, A
     // as large as one image of a chat request (a 1080p or 4K camera), not
     // --max-image-pixels (what the vision tower sees).
     let images = ImageOptions {
-        max_pixels: crate::api::decode_limit(1, &s.config.prompt),
+        max_pixels: frame_limit(&s.config),
         ..ImageOptions::default()
     };
     let session = Session {
@@ -184,6 +184,16 @@ fn respond(r: Result<Response, ApiError>) -> Response {
     }
 }
 
+/// Most pixels of a session's camera frame: one chat image's decode limit, and at most
+/// [`MAX_SESSION_FRAME_PIXELS`]. A session holds its recent frames at full size.
+fn frame_limit(config: &crate::config::ServeConfig) -> u64 {
+    crate::api::decode_limit(1, &config.prompt).min(MAX_SESSION_FRAME_PIXELS)
+}
+
+/// 4096 × 2304: a 4K camera's frame. A session keeps its 3 recent frames at full size
+/// (28 MB each at this size), so `--max-sessions` of them stay within about 700 MB.
+pub(crate) const MAX_SESSION_FRAME_PIXELS: u64 = 4096 * 2304;
+
 /// The step's headers, read and checked.
 struct StepHeaders {
     time: f64,
@@ -263,7 +273,7 @@ fn resent(
     };
     let held = session.memory.len() as u64;
     if let Some(last) = &session.last
-        && index + 1 == held
+        && index.checked_add(1) == Some(held)
         && last.frame as u64 == index
         && last.time.to_bits() == h.time.to_bits()
         && last.answer.is_some() == decide
@@ -312,7 +322,7 @@ fn prepare(
     let pixels = ego_context::decode_image(frame, max_pixels, "the step's frame").map_err(|e| {
         bad(format!(
             "{e} (a frame may have {max_pixels} pixels: --max-images × --max-image-pixels, \
-             at most 40 MP)"
+             at most a 4K camera's 4096 x 2304)"
         ))
     })?;
     let mut next = memory.clone();
@@ -387,13 +397,20 @@ async fn run_step(
         budget: _held,
     } = read_body(request, s).await?;
     let memory = session.memory.clone();
-    let max_pixels = crate::api::decode_limit(1, &s.config.prompt);
+    let max_pixels = frame_limit(&s.config);
     let sid = id.to_string();
+    // As chat requests: one decode per core at a time bounds the pixels being decoded.
+    let decoding = s
+        .decoding
+        .acquire()
+        .await
+        .map_err(|e| ApiError::server(format!("the image decoders are closed: {e}")))?;
     let prepared = tokio::task::spawn_blocking(move || {
         prepare(&sid, &memory, &frame, &headers, max_pixels, decide)
     })
     .await
     .map_err(|e| ApiError::server(format!("preparing the step failed: {e}")))??;
+    drop(decoding);
     let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
     let Some(messages) = prepared.messages else {
         session.memory = prepared.memory;

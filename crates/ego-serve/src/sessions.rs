@@ -139,7 +139,8 @@ impl Sessions {
         match slot {
             Some(s) if s.idle() <= self.ttl || s.session.try_lock().is_err() => Lookup::Live(s),
             Some(s) => {
-                if self.expire(id) {
+                // Kept only while it is still in the map: a sweep may have taken it.
+                if self.expire(id) || !lock(&self.live).contains_key(id) {
                     Lookup::Expired
                 } else {
                     Lookup::Live(s)

@@ -307,7 +307,8 @@ impl RobotArgs {
         }
         // Ctrl-C or SIGTERM: the robot stops (StopMove at once, then the episode ends and
         // the arms are released); a second one ends the process.
-        stop_on_signal(body.stop_handle())?;
+        let interrupted = body.stop_handle();
+        stop_on_signal(interrupted.clone())?;
         if self.enable {
             body.enable().context("enabling the G1 body")?;
         } else {
@@ -340,6 +341,10 @@ impl RobotArgs {
                 )?);
             }
             None => {}
+        }
+        // Interrupted while it started (the camera, GR00T): no episode.
+        if let Some(cause) = interrupted.cause() {
+            bail!("{cause} before the episode began");
         }
         let mut agent_loop = Agent::new(config, decider)?;
         let record = agent_loop.run(
