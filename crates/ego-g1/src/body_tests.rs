@@ -282,13 +282,16 @@ fn a_body_that_tips_over_mid_slice_stops_and_disarms() {
         clock.now()
     );
     assert!(!b.is_armed());
-    // The executor's stop after the failure: a StopMove whose reply is awaited, once.
+    // The executor's stop after the failure: a StopMove whose reply is awaited; one the
+    // robot refuses is sent again at the next stop, then no more once confirmed.
     let before = rec.sent().len();
+    rec.script([Scripted::Code(7302)]);
+    assert!(b.stop(&StopCause::PlanDone).is_err(), "a refused StopMove is an error");
     b.stop(&StopCause::PlanDone).unwrap();
-    assert_eq!(rec.sent().len(), before + 1, "a confirmed StopMove");
+    assert_eq!(rec.sent().len(), before + 2, "sent again after it was refused");
     assert_eq!(last_velocity(&rec), serde_json::json!([0.0, 0.0, 0.0]));
     b.stop(&StopCause::PlanDone).unwrap();
-    assert_eq!(rec.sent().len(), before + 1, "at rest: nothing more");
+    assert_eq!(rec.sent().len(), before + 2, "at rest: nothing more");
     let again = b.command(&seg(0.4, 0.0, 1.0)).unwrap_err();
     assert!(ego_runtime::error_chain(&again).contains("disarmed"));
     assert!((b.odometry().unwrap().tilt_deg.unwrap() - 31.0).abs() < 1e-9);
