@@ -286,9 +286,16 @@ fn a_body_that_tips_over_mid_slice_stops_and_disarms() {
     // robot refuses is sent again at the next stop, then no more once confirmed.
     let before = rec.sent().len();
     rec.script([Scripted::Code(7302)]);
-    assert!(b.stop(&StopCause::PlanDone).is_err(), "a refused StopMove is an error");
+    assert!(
+        b.stop(&StopCause::PlanDone).is_err(),
+        "a refused StopMove is an error"
+    );
     b.stop(&StopCause::PlanDone).unwrap();
-    assert_eq!(rec.sent().len(), before + 2, "sent again after it was refused");
+    assert_eq!(
+        rec.sent().len(),
+        before + 2,
+        "sent again after it was refused"
+    );
     assert_eq!(last_velocity(&rec), serde_json::json!([0.0, 0.0, 0.0]));
     b.stop(&StopCause::PlanDone).unwrap();
     assert_eq!(rec.sent().len(), before + 2, "at rest: nothing more");
