@@ -203,22 +203,34 @@ fn template_names_are_cleaned() {
     assert_eq!(ego_data::clean_action_name("open  [fridge]"), "Open fridge");
 }
 
+/// Builds the fixture (frames under `frames`, or the fixture's own) with `intervals` as
+/// the intervals file.
+fn build_with_intervals(
+    intervals: &str,
+    frames: Option<&std::path::Path>,
+) -> ego_data::Result<ego_data::Manifest> {
+    let root = tempfile::tempdir().unwrap();
+    let path = root.path().join("intervals.json");
+    std::fs::write(&path, intervals).unwrap();
+    let mut c = config(false);
+    c.intervals = path;
+    if let Some(f) = frames {
+        c.frames = f.to_path_buf();
+    }
+    let out = tempfile::tempdir().unwrap();
+    build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress)
+}
+
 #[test]
 fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
     // An interval [0, 1e13] looped over 2e12 frames; an action at frame 1e10 allocated 1.6 GB.
-    let root = tempfile::tempdir().unwrap();
-    let intervals = root.path().join("far.json");
-    std::fs::write(
-        &intervals,
+    let t = std::time::Instant::now();
+    let m = build_with_intervals(
         r#"{"v1": {"P1": [["Open [tank] using [hand]", 0, 10000000000000, "t"],
                           ["Get [tank] from [table] using [hand]", 10000000000, 10000000010, "t"]]}}"#,
+        None,
     )
     .unwrap();
-    let mut c = config(false);
-    c.intervals = intervals;
-    let out = tempfile::tempdir().unwrap();
-    let t = std::time::Instant::now();
-    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert!(t.elapsed() < std::time::Duration::from_secs(20));
     assert_eq!(m.samples, 0);
     assert_eq!(
@@ -235,25 +247,15 @@ fn regression_a_stray_frame_number_does_not_make_the_video_that_long() {
     // near its end a loop over all of them (3 GB, then out of memory).
     let (root, dst) = frames_copy(None);
     std::fs::write(dst.join("img_99999999999999.jpg"), b"").unwrap();
-    let intervals = root.path().join("stray.json");
-    std::fs::write(
-        &intervals,
-        r#"{"v1": {"P1": [["Open [tank] using [hand]", 70, 80, "t"],
-                          ["Get [tank] from [table] using [hand]", 99999999999990, 99999999999999, "t"]]}}"#,
-    )
-    .unwrap();
-    let mut c = config(false);
-    c.frames = root.path().to_path_buf();
-    c.intervals = intervals;
-    let out = tempfile::tempdir().unwrap();
-    let e = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress)
+    let intervals = r#"{"v1": {"P1": [["Open [tank] using [hand]", 70, 80, "t"],
+                          ["Get [tank] from [table] using [hand]", 99999999999990, 99999999999999, "t"]]}}"#;
+    let e = build_with_intervals(intervals, Some(root.path()))
         .unwrap_err()
         .to_string();
     assert!(e.contains("of video `v1` P1 is missing"), "{e}");
     // Without the stray frame the same far interval is beyond the video, and skipped.
     std::fs::remove_file(dst.join("img_99999999999999.jpg")).unwrap();
-    let out = tempfile::tempdir().unwrap();
-    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
+    let m = build_with_intervals(intervals, Some(root.path())).unwrap();
     assert_eq!(
         m.skipped.get("action_beyond_last_frame"),
         Some(&1),
@@ -265,18 +267,12 @@ fn regression_a_stray_frame_number_does_not_make_the_video_that_long() {
 
 #[test]
 fn an_empty_action_at_the_last_frame_is_skipped_as_before() {
-    let root = tempfile::tempdir().unwrap();
-    let intervals = root.path().join("last.json");
-    std::fs::write(
-        &intervals,
+    let m = build_with_intervals(
         r#"{"v1": {"P1": [["Open [tank] using [hand]", 70, 80, "t"],
                           ["Close [tank] using [hand]", 115, 115, "t"]]}}"#,
+        None,
     )
     .unwrap();
-    let mut c = config(false);
-    c.intervals = intervals;
-    let out = tempfile::tempdir().unwrap();
-    let m = build_egotaskqa(out.path(), &c, 16, ego_data::Shard::WHOLE, &NoProgress).unwrap();
     assert_eq!(
         m.skipped.get("action_beyond_last_frame"),
         Some(&1),
