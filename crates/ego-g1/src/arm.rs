@@ -11,8 +11,10 @@ use crate::skills::Manipulator;
 pub trait ArmHand: Send {
     /// Joint positions per state key, in the data config's order.
     fn state(&mut self) -> Result<Vec<Vec<f64>>>;
-    /// Executes one chunk (16 rows per key) and returns when it is done.
-    fn execute(&mut self, chunk: &ActionChunk) -> Result<()>;
+    /// Executes one chunk (16 rows per key) and returns when it is done. Once `stop` is
+    /// raised it returns an error within a row's time at most (10 ms on the G1), the arms
+    /// holding where they are; the caller then [`ArmHand::finish`]es.
+    fn execute(&mut self, chunk: &ActionChunk, stop: Option<&StopHandle>) -> Result<()>;
     /// Ends a manipulation: hands the arms back (the G1's walking controller).
     fn finish(&mut self) -> Result<()> {
         Ok(())
@@ -34,7 +36,12 @@ impl ArmHand for RecordingArm {
     fn state(&mut self) -> Result<Vec<Vec<f64>>> {
         Ok(self.state.clone())
     }
-    fn execute(&mut self, chunk: &ActionChunk) -> Result<()> {
+    fn execute(&mut self, chunk: &ActionChunk, stop: Option<&StopHandle>) -> Result<()> {
+        if let Some(cause) = stop.and_then(StopHandle::cause) {
+            return Err(Error::Arm {
+                message: format!("stopped before the chunk: {cause}"),
+            });
+        }
         self.chunks.push(chunk.clone());
         Ok(())
     }
@@ -73,8 +80,9 @@ impl<A: ArmHand> Gr00tManipulator<A> {
         }
     }
 
-    /// Ends a manipulation before its next chunk once `stop` is raised (the body's stop
-    /// handle: an operator's stop, Ctrl-C); the arms are released as after any end.
+    /// Ends a manipulation once `stop` is raised (the body's stop handle: an operator's
+    /// stop, Ctrl-C): before its next chunk, and within the chunk that is playing (see
+    /// [`ArmHand::execute`]); the arms are released as after any end.
     #[must_use]
     pub fn with_stop(mut self, stop: StopHandle) -> Gr00tManipulator<A> {
         self.stop = Some(stop);
@@ -109,7 +117,7 @@ impl<A: ArmHand> Gr00tManipulator<A> {
             // Again: a stop raised while the server thought ends it before the chunk plays.
             self.check_stop(i)?;
             tracing::debug!(chunk = i, "GR00T action chunk");
-            self.arm.execute(&chunk)?;
+            self.arm.execute(&chunk, self.stop.as_ref())?;
         }
         Ok(())
     }

@@ -34,7 +34,10 @@ use crate::joints::{
     ARM_JOINTS, ARM_SDK_WEIGHT, HAND_MOTORS, WAIST, arm_limits, arm_motors, clamped, dex3_mode,
     hand_limits, rate_limited,
 };
-use ego_runtime::Clock;
+use ego_runtime::{Clock, StopHandle};
+
+/// How often a playing chunk reads its stop handle, seconds.
+const STOP_POLL_S: f64 = 0.01;
 
 /// How the arm driver moves the arms and hands.
 #[derive(Debug, Clone, PartialEq)]
@@ -478,6 +481,19 @@ impl G1ArmHand {
         self.wait_weight(1.0, self.config.engage_s)
     }
 
+    /// Once `stop` is raised, `done` of `rows` rows in: the arms hold what was last sent
+    /// (the rate-limited command stops short of the row's target) and the error says so.
+    fn check_stop(&self, stop: Option<&StopHandle>, done: usize, rows: usize) -> Result<()> {
+        let Some(cause) = stop.and_then(StopHandle::cause) else {
+            return Ok(());
+        };
+        let mut s = lock(&self.shared);
+        s.target = s.command.clone();
+        Err(arm_err(format!(
+            "stopped {done} of {rows} rows into the chunk: {cause}"
+        )))
+    }
+
     fn wait_weight(&self, want: f64, ramp_s: f64) -> Result<()> {
         let deadline = self.clock.now() + ramp_s * 2.0 + 1.0;
         loop {
@@ -543,14 +559,26 @@ impl ArmHand for G1ArmHand {
         Ok(vec![la, ra, lh, rh])
     }
 
-    fn execute(&mut self, chunk: &ActionChunk) -> Result<()> {
+    fn execute(&mut self, chunk: &ActionChunk, stop: Option<&StopHandle>) -> Result<()> {
         let rows = chunk_targets(chunk, self.config.steps_per_chunk)?;
+        let n = rows.len();
+        self.check_stop(stop, 0, n)?;
         self.engage()?;
         let period = 1.0 / self.config.action_hz;
-        for t in rows {
+        for (done, t) in rows.into_iter().enumerate() {
+            self.check_stop(stop, done, n)?;
             self.fault()?;
             lock(&self.shared).target = t;
-            self.clock.sleep(period);
+            // A row lasts 1/action_hz (up to a second): the stop is read every 10 ms.
+            let until = self.clock.now() + period;
+            loop {
+                let left = until - self.clock.now();
+                if left <= 0.0 {
+                    break;
+                }
+                self.check_stop(stop, done + 1, n)?;
+                self.clock.sleep(left.min(STOP_POLL_S));
+            }
         }
         self.fault()
     }

@@ -80,8 +80,8 @@ fn chunks_move_the_arms_and_hands_then_hand_them_back() {
     // The first row already asks for a 0.5 rad move: the driver must spread it.
     let target = goal();
     let first = chunk(&start, &target);
-    arms.execute(&first).unwrap();
-    arms.execute(&chunk(&target, &target)).unwrap();
+    arms.execute(&first, None).unwrap();
+    arms.execute(&chunk(&target, &target), None).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(300));
     let reached = arms.state().unwrap();
     for (k, (got, want)) in reached.iter().zip(&target).enumerate() {
@@ -152,6 +152,65 @@ fn chunks_move_the_arms_and_hands_then_hand_them_back() {
 }
 
 #[test]
+fn a_stop_raised_mid_chunk_holds_the_arms_where_they_are_within_a_row() {
+    // The stop was read only between chunks: at 2 rows/s a 16-row chunk played for 8 s
+    // after it.
+    let Some(peer) = standin(23, &[]) else { return };
+    let mut arms = arms(
+        23,
+        ArmConfig {
+            action_hz: 2.0,
+            release_s: 0.5,
+            max_state_age_s: STATE_AGE_S,
+            ..ArmConfig::default()
+        },
+    );
+    let start = arms.state().unwrap();
+    let stop = ego_runtime::StopHandle::new();
+    let raiser = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            // The 1 s engagement, then two rows.
+            std::thread::sleep(std::time::Duration::from_millis(2000));
+            stop.raise(ego_runtime::StopCause::Requested("operator".into()));
+        })
+    };
+    let t = std::time::Instant::now();
+    let err = arms
+        .execute(&chunk(&start, &goal()), Some(&stop))
+        .unwrap_err()
+        .to_string();
+    let took = t.elapsed().as_secs_f64();
+    raiser.join().unwrap();
+    assert!(
+        err.contains("rows into the chunk") && err.contains("operator"),
+        "{err}"
+    );
+    assert!(took < 3.0, "the chunk went on for {took:.2} s");
+    // Held: what is sent from now on does not move (a command may still be on its way).
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let before = arm_sdk(&peer.entries()).len();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let entries = peer.entries();
+    let held: Vec<&Value> = arm_sdk(&entries)[before..].to_vec();
+    assert!(held.len() > 10, "the arms are still commanded while held");
+    assert!(
+        held.windows(2).all(|w| w[0]["arm"] == w[1]["arm"]),
+        "the held commands do not move"
+    );
+    let elbow = held[0]["arm"].as_array().unwrap()[3].as_f64().unwrap();
+    assert!(
+        (elbow - goal()[0][3]).abs() > 0.1,
+        "stopped short of the chunk's end: elbow {elbow}"
+    );
+    // A raised stop plays no new chunk, and the arms are handed back.
+    let again = arms.execute(&chunk(&start, &goal()), Some(&stop));
+    assert!(again.is_err());
+    arms.finish().unwrap();
+    assert_eq!(arms.weight(), 0.0);
+}
+
+#[test]
 fn a_silent_robot_is_a_fault_and_the_arms_are_released() {
     let Some(_peer) = standin(20, &["--silent-after", "4.0"]) else {
         return;
@@ -166,7 +225,7 @@ fn a_silent_robot_is_a_fault_and_the_arms_are_released() {
     let mut err = None;
     let t = std::time::Instant::now();
     while t.elapsed().as_secs_f64() < 20.0 {
-        if let Err(e) = arms.execute(&chunk(&hold, &hold)) {
+        if let Err(e) = arms.execute(&chunk(&hold, &hold), None) {
             err = Some(e.to_string());
             break;
         }
@@ -200,7 +259,7 @@ fn a_stuck_elbow_is_a_tracking_fault() {
     bent[1][3] = 1.9;
     let mut err = None;
     for _ in 0..6 {
-        if let Err(e) = arms.execute(&chunk(&start, &bent)) {
+        if let Err(e) = arms.execute(&chunk(&start, &bent), None) {
             err = Some(e.to_string());
             break;
         }

@@ -127,7 +127,7 @@ fn arm_commands_pass_the_sdks_own_crc_and_hands_read_its_hand_states() {
     let start = arms.state().unwrap();
     let mut target = start.clone();
     target[0][3] += 0.2; // the left elbow
-    arms.execute(&chunk(&start, &target)).unwrap();
+    arms.execute(&chunk(&start, &target), None).unwrap();
     arms.finish().unwrap();
     let log = entries_until(&peer, |e| {
         e.iter()
