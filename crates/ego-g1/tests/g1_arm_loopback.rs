@@ -171,7 +171,7 @@ fn a_stop_raised_mid_chunk_holds_the_arms_where_they_are_within_a_row() {
         let stop = stop.clone();
         std::thread::spawn(move || {
             // The 1 s engagement, then two rows.
-            std::thread::sleep(std::time::Duration::from_millis(2000));
+            std::thread::sleep(std::time::Duration::from_secs(2));
             stop.raise(ego_runtime::StopCause::Requested("operator".into()));
         })
     };
