@@ -504,3 +504,168 @@ fn regression_a_step_sent_again_gets_its_answer_again_and_is_not_added_twice() {
     assert_eq!(status, 400, "{v}");
     assert!(v.to_string().contains("X-Frame-Index"), "{v}");
 }
+
+/// Frame `k` at 640x480, so that its history image is a resized copy.
+fn large_frame_png(k: u32) -> Vec<u8> {
+    let img = image::RgbImage::from_fn(640, 480, |x, y| {
+        image::Rgb([
+            ((x * 5 + k * 13) % 256) as u8,
+            ((y * 3 + k * 31) % 256) as u8,
+            (((x / 3) ^ y) + k * 11) as u8,
+        ])
+    });
+    let mut png = Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    png.into_inner()
+}
+
+fn post_frame(
+    server: &Server,
+    id: &str,
+    route: &str,
+    body: &[u8],
+    content_type: &str,
+    k: u32,
+    role: Option<&str>,
+) -> (u16, Value) {
+    let mut headers = vec![
+        ("Content-Type", content_type.to_string()),
+        ("X-Frame-Time", f64::from(k).to_string()),
+    ];
+    if k > 0 {
+        headers.push(("X-Executed-Actions", percent(EXECUTED[k as usize % 5])));
+    }
+    if let Some(r) = role {
+        headers.push(("X-Frame-Role", r.to_string()));
+    }
+    http(
+        server,
+        "POST",
+        &format!("/v1/egoacting/sessions/{id}/{route}"),
+        &headers,
+        body,
+    )
+}
+
+#[test]
+fn a_session_sent_history_images_of_its_older_frames_holds_what_one_sent_whole_frames_does() {
+    // How a client reopens a lost session: the frames older than the recent window as
+    // the history images it kept of them (`ego_context::history_image`).
+    let server = Server::start(&[]);
+    let instruction = "Walk to the red door and say hi";
+    let body = json!({"instruction": instruction, "options": {"temperature": 0, "max_tokens": 6}});
+    let opened = |server: &Server| {
+        let (status, v) = http(
+            server,
+            "POST",
+            "/v1/egoacting/sessions",
+            &[("Content-Type", "application/json".into())],
+            body.to_string().as_bytes(),
+        );
+        assert_eq!(status, 201, "{v}");
+        v
+    };
+    let first = opened(&server);
+    assert_eq!(
+        first["history_image"],
+        json!({"height": 240, "jpeg_quality": 90})
+    );
+    let whole = first["id"].as_str().unwrap().to_string();
+    let reopened = opened(&server)["id"].as_str().unwrap().to_string();
+    let options = ImageOptions::default();
+    for k in 0..8 {
+        let png = large_frame_png(k);
+        let (status, v) = post_frame(&server, &whole, "frames", &png, "image/png", k, None);
+        assert_eq!(status, 204, "{v}");
+        let (status, v) = if k < 5 {
+            let jpeg = ego_context::history_image(&png, &options).unwrap();
+            assert_eq!((jpeg.width(), jpeg.height()), (320, 240));
+            post_frame(
+                &server,
+                &reopened,
+                "frames",
+                jpeg.jpeg(),
+                "image/jpeg",
+                k,
+                Some("history"),
+            )
+        } else {
+            post_frame(&server, &reopened, "frames", &png, "image/png", k, None)
+        };
+        assert_eq!(status, 204, "frame {k}: {v}");
+    }
+    for k in 8..14 {
+        let png = large_frame_png(k);
+        let (sa, a) = post_frame(&server, &whole, "steps", &png, "image/png", k, None);
+        let (sb, b) = post_frame(&server, &reopened, "steps", &png, "image/png", k, None);
+        assert_eq!((sa, sb), (200, 200), "step {k}: {a} {b}");
+        assert_eq!(a["text"], b["text"], "step {k}");
+        let (a, b) = (state(&server, &whole).1, state(&server, &reopened).1);
+        assert_eq!(a["bytes_held"], b["bytes_held"], "step {k}: {a} {b}");
+        assert_eq!(a["frames_with_pixels"], b["frames_with_pixels"]);
+    }
+}
+
+#[test]
+fn a_history_image_is_refused_as_the_newest_frame_or_when_it_is_not_a_history_jpeg() {
+    let server = Server::start(&[]);
+    let id = open(&server, "Walk to the red door and say hi");
+    let (status, v) = post_frame(
+        &server,
+        &id,
+        "frames",
+        &large_frame_png(0),
+        "image/png",
+        0,
+        None,
+    );
+    assert_eq!(status, 204, "{v}");
+    let options = ImageOptions::default();
+    // A history image is never the newest frame, is a JPEG, and has the history size.
+    let jpeg = ego_context::history_image(&large_frame_png(1), &options).unwrap();
+    let (status, v) = post_frame(
+        &server,
+        &id,
+        "steps",
+        jpeg.jpeg(),
+        "image/jpeg",
+        1,
+        Some("history"),
+    );
+    assert_eq!(status, 400, "{v}");
+    assert!(v.to_string().contains("X-Frame-Role"), "{v}");
+    let png = large_frame_png(1);
+    let (status, _) = post_frame(
+        &server,
+        &id,
+        "frames",
+        &png,
+        "image/png",
+        1,
+        Some("history"),
+    );
+    assert_eq!(status, 415);
+    let mut big = Cursor::new(Vec::new());
+    image::RgbImage::new(640, 480)
+        .write_to(&mut big, image::ImageFormat::Jpeg)
+        .unwrap();
+    let big = big.into_inner();
+    let (status, v) = post_frame(
+        &server,
+        &id,
+        "frames",
+        &big,
+        "image/jpeg",
+        1,
+        Some("history"),
+    );
+    assert_eq!(status, 400, "{v}");
+    assert!(v.to_string().contains("640x480 history image"), "{v}");
+    let (status, _) = post_frame(&server, &id, "frames", &png, "image/png", 1, Some("thumb"));
+    assert_eq!(status, 400);
+    assert_eq!(
+        state(&server, &id).1["frames"],
+        1,
+        "nothing refused was added"
+    );
+}

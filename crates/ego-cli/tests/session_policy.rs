@@ -1,7 +1,8 @@
 //! `--policy session` against a real `egoactor serve` (tiny fixture): the session
 //! client decides as the stateless HTTP client does from the same frames and actions,
 //! sends a camera's JPEG untouched, sends far fewer bytes, and reopens a session the
-//! server lost (a restart) with the frames the selection rule still needs.
+//! server lost (a restart) with the frames the selection rule still needs (the older
+//! ones as their history images).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers: a failed unwrap is a failed test
 
 use std::io::Cursor;
@@ -156,6 +157,9 @@ fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
         let (a, b, _) = step_both(k, &mut memory, &mut http, &mut session);
         assert_eq!(a, b, "step {k}");
     }
+    // Frames older than the recent window are kept as their history images only.
+    let (whole, history, _) = session.kept_frames();
+    assert_eq!((whole, history), (3, 5));
     let lost = session.session_id().unwrap().to_string();
     drop(first);
     let second = Server::start_on(&addr, &[]);
@@ -165,6 +169,8 @@ fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
     }
     let id = session.session_id().unwrap().to_string();
     assert_ne!(id, lost);
+    assert_eq!(session.kept_frames().0, 3);
+    assert_eq!(session.kept_frames().1, 9);
     let (status, _, body) = second.raw(
         format!("GET /v1/egoacting/sessions/{id} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
             .as_bytes(),

@@ -16,7 +16,9 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use ego_context::{ChatOptions, EpisodeMemory, ImageOptions, Prompt, scale_and_encode};
+use ego_context::{
+    ChatOptions, EpisodeMemory, ImageOptions, Prompt, history_image, scale_and_encode,
+};
 use image::{Rgb, RgbImage};
 
 const FRAMES: u32 = 100;
@@ -122,6 +124,19 @@ fn bench(c: &mut Criterion) {
                 .unwrap();
             out
         });
+    });
+    // A session client's work per step: the history image of a 1080p camera JPEG
+    // (decode, resize to 240p, encode), what it keeps of a frame leaving the window.
+    let camera = RgbImage::from_fn(1920, 1080, |x, y| {
+        Rgb([
+            (x % 256) as u8,
+            (y % 256) as u8,
+            ((x / 7 + y / 5) % 256) as u8,
+        ])
+    });
+    let camera = scale_and_encode(&camera, 1080, 90).unwrap();
+    g.bench_function("history_image_of_1080p_jpeg", |b| {
+        b.iter(|| history_image(black_box(camera.jpeg()), &images).unwrap());
     });
     let warm = memory_with(&frames, true);
     g.bench_function("render_cached_body", |b| {

@@ -65,7 +65,7 @@ mod select;
 
 pub use self::error::{Error, Result};
 pub use self::files::{TEMP_SUFFIX, temp_file_beside, write_atomic};
-pub use self::memory::EpisodeMemory;
+pub use self::memory::{EpisodeMemory, history_image};
 pub use self::openai::{ChatMessage, ChatOptions, ChatRequest, ContentPart, ImageUrl};
 pub use self::pixels::{
     EncodedImage, ImageOptions, decode_image, decode_image_url, scale_and_encode, target_size,

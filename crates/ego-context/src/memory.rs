@@ -8,7 +8,7 @@ use image::RgbImage;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::pixels::{EncodedImage, ImageOptions, scale_and_encode};
+use crate::pixels::{EncodedImage, ImageOptions, decode_image, scale_and_encode, target_size};
 use crate::sample::{HistoryEntry, ImageRef, RecentEntry, Sample};
 use crate::select::{HISTORY_LEN, RECENT_LEN, Selection, select_frames};
 
@@ -104,6 +104,45 @@ impl EpisodeMemory {
                 origin,
             });
         }
+        self.check_time(t)?;
+        self.frames.push(StoredFrame {
+            t,
+            pixels: Some(pixels),
+            actions: None,
+            history: OnceLock::new(),
+            recent: OnceLock::new(),
+        });
+        Ok(self.frames.len() - 1)
+    }
+
+    /// Records a frame taken at `t` seconds by its history image alone: the JPEG
+    /// [`EpisodeMemory::compact`] would keep of it ([`history_image`] makes it from the
+    /// camera's bytes). A client reopening a lost session sends the frames older than
+    /// the recent window this way; such a frame can never be a recent one, so a sample
+    /// that would show it at the recent resolution is an error. Returns its index.
+    pub fn push_history_frame(&mut self, t: f64, jpeg: EncodedImage) -> Result<usize> {
+        let (w, h) = (jpeg.width(), jpeg.height());
+        let height = self.options.history_height;
+        if h != height || target_size(w, h, height) != (w, h) {
+            return Err(Error::InvalidFrame(format!(
+                "frame {} is a {w}x{h} history image; one is {height} pixels high and an even \
+                 number of pixels wide",
+                self.frames.len()
+            )));
+        }
+        self.check_time(t)?;
+        self.frames.push(StoredFrame {
+            t,
+            pixels: None,
+            actions: None,
+            history: OnceLock::from(Arc::new(jpeg)),
+            recent: OnceLock::new(),
+        });
+        Ok(self.frames.len() - 1)
+    }
+
+    /// A new frame's time must be finite and no older than the previous frame's.
+    fn check_time(&self, t: f64) -> Result<()> {
         if !t.is_finite() {
             return Err(Error::InvalidFrame(format!(
                 "frame {} has time {t}",
@@ -119,14 +158,7 @@ impl EpisodeMemory {
                 prev.t
             )));
         }
-        self.frames.push(StoredFrame {
-            t,
-            pixels: Some(pixels),
-            actions: None,
-            history: OnceLock::new(),
-            recent: OnceLock::new(),
-        });
-        Ok(self.frames.len() - 1)
+        Ok(())
     }
 
     /// Records the actions taken after the newest frame, as canonical text.
@@ -244,7 +276,8 @@ impl EpisodeMemory {
         }
         let pixels = pixels.ok_or_else(|| {
             Error::InvalidFrame(format!(
-                "frame {index} was compacted away, yet the selection shows it at {height}p"
+                "frame {index} holds no pixels (compacted, or sent as a history image), yet \
+                 the selection shows it at {height}p"
             ))
         })?;
         let e = Arc::new(scale_and_encode(pixels, height, self.options.jpeg_quality)?);
@@ -318,6 +351,15 @@ impl EpisodeMemory {
 /// decreases as the pool grows, so frames between 0 and it are never picked again.
 fn first_history_pick_after_zero(m: usize) -> usize {
     select_frames(m + RECENT_LEN).history[1]
+}
+
+/// The history image a server's [`EpisodeMemory`] keeps of a camera frame sent as
+/// `bytes` (JPEG or PNG), byte for byte: decoded, scaled to `options.history_height`
+/// and encoded as [`EpisodeMemory::compact`] does. What a session client keeps of a
+/// frame older than the recent window, about 10 kB at 240p instead of the frame.
+pub fn history_image(bytes: &[u8], options: &ImageOptions) -> Result<EncodedImage> {
+    let pixels = decode_image(bytes, options.max_pixels, "a kept frame")?;
+    scale_and_encode(&pixels, options.history_height, options.jpeg_quality)
 }
 
 fn take_jpeg(slot: &mut OnceLock<Arc<EncodedImage>>) -> usize {
@@ -443,6 +485,89 @@ mod tests {
         assert!(compact.bytes_held() * 10 < whole.bytes_held());
         assert_eq!(compact.actions(5), whole.actions(5));
         assert_eq!(compact.time(5), Some(5.0));
+    }
+
+    /// Frame `i` as a camera would send it: even ones PNG, odd ones JPEG.
+    fn camera_bytes(i: u32) -> Vec<u8> {
+        let format = if i.is_multiple_of(2) {
+            image::ImageFormat::Png
+        } else {
+            image::ImageFormat::Jpeg
+        };
+        let mut out = std::io::Cursor::new(Vec::new());
+        frame(i).write_to(&mut out, format).unwrap();
+        out.into_inner()
+    }
+
+    #[test]
+    fn a_memory_reopened_from_history_images_gives_the_same_samples() {
+        let opts = ImageOptions {
+            history_height: 24,
+            recent_height: 48,
+            ..ImageOptions::default()
+        };
+        let decoded = |i: u32| decode_image(&camera_bytes(i), opts.max_pixels, "test").unwrap();
+        let action = |i: u32| format!("Turn left {i}.0 degrees");
+        let mut original = EpisodeMemory::with_options("walk", opts.clone());
+        for i in 0..20 {
+            original.push_frame(f64::from(i), decoded(i)).unwrap();
+            original.record_action_text(action(i)).unwrap();
+            original.compact().unwrap();
+        }
+        // What a client that kept only history images of the older frames sends.
+        let mut reopened = EpisodeMemory::with_options("walk", opts.clone());
+        for i in 0..20 {
+            let t = f64::from(i);
+            if i < 18 {
+                let jpeg = history_image(&camera_bytes(i), &opts).unwrap();
+                reopened.push_history_frame(t, jpeg).unwrap();
+            } else {
+                reopened.push_frame(t, decoded(i)).unwrap();
+            }
+            reopened.record_action_text(action(i)).unwrap();
+        }
+        assert_eq!(reopened.frames_with_pixels(), 2);
+        for i in 20..60 {
+            for m in [&mut original, &mut reopened] {
+                m.push_frame(f64::from(i), decoded(i)).unwrap();
+            }
+            let (a, b) = (original.sample().unwrap(), reopened.sample().unwrap());
+            assert_eq!(jpegs(&a), jpegs(&b), "step {i}");
+            for m in [&mut original, &mut reopened] {
+                m.record_action_text(action(i)).unwrap();
+                m.compact().unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn a_history_image_is_never_a_recent_frame_and_must_have_the_history_size() {
+        let opts = ImageOptions {
+            history_height: 24,
+            recent_height: 48,
+            ..ImageOptions::default()
+        };
+        let mut m = EpisodeMemory::with_options("walk", opts.clone());
+        let jpeg = history_image(&camera_bytes(0), &opts).unwrap();
+        assert_eq!((jpeg.width(), jpeg.height()), (32, 24));
+        m.push_history_frame(0.0, jpeg).unwrap();
+        let e = m.sample().unwrap_err().to_string();
+        assert!(e.contains("frame 0") && e.contains("48p"), "{e}");
+        // The recent resolution, an odd width, or a time going back: refused by name.
+        let recent = scale_and_encode(&frame(1), 48, 90).unwrap();
+        let e = m.push_history_frame(1.0, recent).unwrap_err().to_string();
+        assert!(e.contains("frame 1 is a 64x48 history image"), "{e}");
+        let mut odd = std::io::Cursor::new(Vec::new());
+        RgbImage::new(31, 24)
+            .write_to(&mut odd, image::ImageFormat::Jpeg)
+            .unwrap();
+        let odd = EncodedImage::from_jpeg(odd.into_inner()).unwrap();
+        let e = m.push_history_frame(1.0, odd).unwrap_err().to_string();
+        assert!(e.contains("31x24"), "{e}");
+        let ok = history_image(&camera_bytes(1), &opts).unwrap();
+        let e = m.push_history_frame(-1.0, ok).unwrap_err().to_string();
+        assert!(e.contains("older than the previous one"), "{e}");
+        assert_eq!(m.len(), 1);
     }
 
     #[test]

@@ -9,7 +9,10 @@
 //! previous frame. Timeouts and retries are the HTTP policy's ([`HttpConfig`]). A
 //! session the server no longer knows (404 after a restart, 410 after it expired) is
 //! reopened with the frames the selection rule can still show, and the step is sent
-//! once more.
+//! once more. Of a frame older than the recent window the client keeps only its history
+//! image, the JPEG the server keeps of it (about 10 kB at 240p, where a 1080p camera
+//! frame is some 300 kB), and reopening sends that (`X-Frame-Role: history`), so the
+//! reopened session holds the same bytes the lost one did.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -29,6 +32,30 @@ struct Kept {
     content_type: &'static str,
     t: f64,
     executed: Option<String>,
+    /// `body` is the frame's history image, not the frame.
+    history_only: bool,
+}
+
+/// How the server makes a frame's history image (its open answer's `history_image`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct HistoryImage {
+    height: u32,
+    jpeg_quality: u8,
+}
+
+impl HistoryImage {
+    /// From the open answer; `None` for a server that does not say (keeps whole frames).
+    fn from_answer(v: &Value) -> Option<HistoryImage> {
+        let h = v.get("history_image")?;
+        let height = u32::try_from(h.get("height")?.as_u64()?).ok()?;
+        let jpeg_quality = u8::try_from(h.get("jpeg_quality")?.as_u64()?).ok()?;
+        ((1..=4096).contains(&height) && (1..=100).contains(&jpeg_quality)).then_some(
+            HistoryImage {
+                height,
+                jpeg_quality,
+            },
+        )
+    }
 }
 
 /// A [`Policy`] that keeps its episode on the server: see the module documentation.
@@ -42,6 +69,8 @@ pub struct SessionPolicy {
     /// Every frame of the episode the selection rule may still show (`None`: one it
     /// never can again).
     kept: Vec<Option<Kept>>,
+    /// The history image of the session the kept frames were made for.
+    history_image: Option<HistoryImage>,
     /// Frames the open session holds: the next frame's `X-Frame-Index`.
     posted: u64,
     bytes_sent: u64,
@@ -61,6 +90,7 @@ impl SessionPolicy {
             session: None,
             episode_seed: None,
             kept: Vec::new(),
+            history_image: None,
             posted: 0,
             bytes_sent: 0,
         })
@@ -74,6 +104,14 @@ impl SessionPolicy {
     /// The open session's id.
     pub fn session_id(&self) -> Option<&str> {
         self.session.as_deref()
+    }
+
+    /// Frames kept for reopening a lost session: (whole frames, history images, bytes).
+    pub fn kept_frames(&self) -> (usize, usize, usize) {
+        let kept = self.kept.iter().flatten();
+        let history = kept.clone().filter(|k| k.history_only).count();
+        let bytes = kept.clone().map(|k| k.body.len()).sum();
+        (kept.count() - history, history, bytes)
     }
 
     fn open(&mut self, instruction: &str, deadline: Instant) -> Result<String> {
@@ -118,6 +156,18 @@ impl SessionPolicy {
                 )
             })?
             .to_string();
+        let history_image = HistoryImage::from_answer(&v);
+        if self.kept.iter().flatten().any(|k| k.history_only) && history_image != self.history_image
+        {
+            return Err(self.bad(
+                &text,
+                &format!(
+                    "the kept frames are history images of {:?}; this server's are {history_image:?}",
+                    self.history_image
+                ),
+            ));
+        }
+        self.history_image = history_image;
         self.session = Some(id.clone());
         self.posted = 0;
         Ok(id)
@@ -151,6 +201,9 @@ impl SessionPolicy {
                 "X-Executed-Actions",
                 utf8_percent_encode(e, NON_ALPHANUMERIC).to_string(),
             ));
+        }
+        if frame.history_only {
+            headers.push(("X-Frame-Role", "history".into()));
         }
         self.bytes_sent += frame.body.len() as u64
             + headers
@@ -196,6 +249,60 @@ impl SessionPolicy {
             self.post_frame(&id, "frames", frame, deadline)?;
         }
         Ok(id)
+    }
+
+    /// The frame that has just left the recent window (no later sample shows it at the
+    /// recent resolution) and how to make its history image, if it is still whole.
+    fn leaving_window(&self) -> Option<(usize, Arc<[u8]>, ego_context::ImageOptions)> {
+        let h = self.history_image?;
+        let i = self.kept.len().checked_sub(ego_context::RECENT_LEN + 1)?;
+        let frame = self.kept[i].as_ref().filter(|k| !k.history_only)?;
+        let options = ego_context::ImageOptions {
+            history_height: h.height,
+            jpeg_quality: h.jpeg_quality,
+            ..ego_context::ImageOptions::default()
+        };
+        Some((i, Arc::clone(&frame.body), options))
+    }
+
+    /// Keeps only the history image of frame `i`, as the server does. A frame that
+    /// cannot be made one stays whole: reopening then sends it as it came.
+    fn keep_history(&mut self, i: usize, made: ego_context::Result<ego_context::EncodedImage>) {
+        let Some(frame) = self.kept.get_mut(i).and_then(Option::as_mut) else {
+            return;
+        };
+        match made {
+            Ok(jpeg) => {
+                frame.body = jpeg.jpeg().into();
+                frame.content_type = "image/jpeg";
+                frame.history_only = true;
+            }
+            Err(e) => tracing::warn!("frame {i} is kept whole: {e}"),
+        }
+    }
+
+    /// Sends the step (reopening a lost session) and answers its text and attempts.
+    fn send_step(
+        &mut self,
+        step: &FrameStep,
+        frame: &Kept,
+        deadline: Instant,
+    ) -> Result<(String, u32)> {
+        let id = match self.session.clone() {
+            Some(id) => id,
+            None if self.kept.len() == 1 => self.open(&step.instruction, deadline)?,
+            None => self.reopen(&step.instruction, deadline)?,
+        };
+        match self.post_frame(&id, "steps", frame, deadline) {
+            Err(Error::Status {
+                status: 404 | 410, ..
+            }) => {
+                self.session = None;
+                let id = self.reopen(&step.instruction, deadline)?;
+                self.post_frame(&id, "steps", frame, deadline)
+            }
+            other => other,
+        }
     }
 
     /// Forgets the frames no later sample can show (between frame 0 and the history
@@ -260,6 +367,7 @@ impl SessionPolicy {
             }
         }
         self.kept.clear();
+        self.history_image = None;
     }
 }
 
@@ -323,6 +431,7 @@ impl Policy for SessionPolicy {
                 content_type: "image/jpeg",
                 t: h.t,
                 executed: None,
+                history_only: false,
             })
             .collect();
         for (i, (r, img)) in sample.recent.iter().zip(&images.recent).enumerate() {
@@ -335,6 +444,7 @@ impl Policy for SessionPolicy {
                 content_type: "image/jpeg",
                 t: r.t,
                 executed,
+                history_only: false,
             });
         }
         let last = frames
@@ -364,26 +474,31 @@ impl Policy for SessionPolicy {
             content_type,
             t: step.t,
             executed: step.executed.clone(),
+            history_only: false,
         };
         self.kept.push(Some(frame.clone()));
         self.forget_unpickable();
+        let leaving = self.leaving_window();
         let build = start.elapsed();
         let sent = Instant::now();
-        let id = match self.session.clone() {
-            Some(id) => id,
-            None if self.kept.len() == 1 => self.open(&step.instruction, deadline)?,
-            None => self.reopen(&step.instruction, deadline)?,
-        };
-        let (text, attempts) = match self.post_frame(&id, "steps", &frame, deadline) {
-            Err(Error::Status {
-                status: 404 | 410, ..
-            }) => {
-                self.session = None;
-                let id = self.reopen(&step.instruction, deadline)?;
-                self.post_frame(&id, "steps", &frame, deadline)?
-            }
-            other => other?,
-        };
+        // The history image (about 10 ms for a 1080p JPEG) is made while the server
+        // thinks; until then a reopen sends the frame whole, which gives the same.
+        let (sent_step, made) = std::thread::scope(|scope| {
+            let job = leaving.map(|(i, body, options)| {
+                (
+                    i,
+                    scope.spawn(move || ego_context::history_image(&body, &options)),
+                )
+            });
+            let sent_step = self.send_step(step, &frame, deadline);
+            (sent_step, job.map(|(i, job)| (i, job.join())))
+        });
+        match made {
+            Some((i, Ok(made))) => self.keep_history(i, made),
+            Some((i, Err(_))) => tracing::warn!("making frame {i}'s history image panicked"),
+            None => {}
+        }
+        let (text, attempts) = sent_step?;
         self.decision(&text, build, sent.elapsed(), attempts)
     }
 }

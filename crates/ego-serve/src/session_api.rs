@@ -1,7 +1,8 @@
 //! The EgoActing session routes, under `/v1/egoacting/sessions`.
 //!
 //! - `POST /v1/egoacting/sessions` `{"instruction", "model"?, "options"?: {temperature,
-//!   top_p, top_k, max_tokens, seed}}` → 201 `{"id", "expires_in"}`.
+//!   top_p, top_k, max_tokens, seed}}` → 201 `{"id", "expires_in", "history_image":
+//!   {"height", "jpeg_quality"}}`.
 //! - `POST /v1/egoacting/sessions/{id}/steps`: the body is one camera frame as the
 //!   camera gave it (`Content-Type: image/jpeg` or `image/png`), with `X-Frame-Time`
 //!   (seconds since the episode began) and `X-Executed-Actions` (percent-encoded action
@@ -10,6 +11,10 @@
 //!   "timings"}`.
 //! - `POST /v1/egoacting/sessions/{id}/frames`: the same, recorded without a decision
 //!   (204): how a client reopening a lost session sends the frames before the newest.
+//!   With `X-Frame-Role: history` the body is instead the frame's history image, the
+//!   JPEG the session would keep of it (`ego_context::history_image`, at the open
+//!   answer's `history_image` height and quality): a client keeps only that of the
+//!   frames older than the recent window, and such a frame is never a recent one.
 //! - `GET /v1/egoacting/sessions/{id}` → its state; `DELETE` ends it (204).
 //!
 //! The server builds the sample exactly as a robot's [`EpisodeMemory`] would (the same
@@ -85,6 +90,8 @@ async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, A
         max_pixels: frame_limit(&s.config),
         ..ImageOptions::default()
     };
+    let history_image =
+        json!({"height": images.history_height, "jpeg_quality": images.jpeg_quality});
     let session = Session {
         memory: EpisodeMemory::with_options(req.instruction, images),
         options,
@@ -103,7 +110,7 @@ async fn open_session(s: &Arc<AppState>, request: Request) -> Result<Response, A
     let expires_in = s.sessions.ttl.as_secs();
     Ok((
         StatusCode::CREATED,
-        axum::Json(json!({"id": id, "expires_in": expires_in})),
+        axum::Json(json!({"id": id, "expires_in": expires_in, "history_image": history_image})),
     )
         .into_response())
 }
@@ -200,6 +207,8 @@ struct StepHeaders {
     executed: Option<String>,
     /// `X-Frame-Index`: the frame's index in the session, as the client counts.
     index: Option<u64>,
+    /// `X-Frame-Role: history`: the body is the frame's history image.
+    history_only: bool,
 }
 
 fn step_headers(headers: &HeaderMap) -> Result<StepHeaders, ApiError> {
@@ -253,10 +262,27 @@ fn step_headers(headers: &HeaderMap) -> Result<StepHeaders, ApiError> {
                 })?,
         ),
     };
+    let history_only = match headers.get("x-frame-role").map(|v| v.to_str()) {
+        None => false,
+        Some(Ok(v)) if v.trim().eq_ignore_ascii_case("history") => true,
+        Some(Ok(v)) if v.trim().eq_ignore_ascii_case("frame") => false,
+        Some(_) => {
+            return Err(bad(
+                "`X-Frame-Role` must be `history` (the body is the frame's history image) or `frame`",
+            ));
+        }
+    };
+    if history_only && kind.as_deref() != Some("image/jpeg") {
+        return Err(ApiError::invalid(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "a history image is a JPEG (`Content-Type: image/jpeg`)",
+        ));
+    }
     Ok(StepHeaders {
         time,
         executed,
         index,
+        history_only,
     })
 }
 
@@ -319,6 +345,12 @@ fn prepare(
     max_pixels: u64,
     decide: bool,
 ) -> Result<Prepared, ApiError> {
+    if h.history_only && decide {
+        return Err(bad(
+            "a step's frame is the newest, shown at the recent resolution: `X-Frame-Role: \
+             history` is for `POST …/frames`",
+        ));
+    }
     let pixels = ego_context::decode_image(frame, max_pixels, "the step's frame").map_err(|e| {
         bad(format!(
             "{e} (a frame may have {max_pixels} pixels: --max-images × --max-image-pixels, \
@@ -337,8 +369,15 @@ fn prepare(
             .map_err(|e| bad(e.to_string()))?,
         (None, _) => {}
     }
-    next.push_frame(h.time, pixels)
-        .map_err(|e| bad(e.to_string()))?;
+    if h.history_only {
+        // Decoded above: a JPEG that does not decode is refused like any frame.
+        let jpeg = ego_context::EncodedImage::from_jpeg(frame.to_vec())
+            .map_err(|e| bad(format!("the history image: {e}")))?;
+        next.push_history_frame(h.time, jpeg)
+    } else {
+        next.push_frame(h.time, pixels)
+    }
+    .map_err(|e| bad(e.to_string()))?;
     // Frames no later sample shows are freed on every step, recorded or decided (a
     // session of frames only held 3600 full frames, 4.9 MB each at 1280x1280), here
     // on the blocking pool: this can encode one history JPEG.
