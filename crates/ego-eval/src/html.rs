@@ -261,8 +261,12 @@ fn summary_table(h: &mut String, report: &Report) {
         }
         let _ = write!(
             h,
-            "<td>{:.3}</td><td>{:.3}</td><td>{:.2}</td><td>{:.1}</td></tr>",
-            m.nla_f1, m.view_similarity, m.collisions_per_episode, m.steps
+            "<td>{:.3}</td><td>{}</td><td>{:.2}</td><td>{:.1}</td></tr>",
+            m.nla_f1,
+            m.view_similarity
+                .map_or("n/a".into(), |v| format!("{v:.3}")),
+            m.collisions_per_episode,
+            m.steps
         );
     }
     h.push_str("</table>");

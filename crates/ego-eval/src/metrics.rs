@@ -77,18 +77,18 @@ pub struct RunMetrics {
     pub task_success_by_category: BTreeMap<String, f64>,
     /// Mean NLA unigram F1.
     pub nla_f1: f64,
-    /// Mean final view similarity over the episodes that have one.
-    pub view_similarity: f64,
+    /// Mean final view similarity over the episodes that have one (`None`: none has).
+    pub view_similarity: Option<f64>,
     /// Mean collisions per episode.
     pub collisions_per_episode: f64,
     /// Mean decision steps per episode.
     pub steps: f64,
     /// Mean path length per episode, metres.
     pub path_length: f64,
-    /// Median decision latency, milliseconds.
-    pub decide_ms_p50: f64,
-    /// 90th-percentile decision latency, milliseconds.
-    pub decide_ms_p90: f64,
+    /// Median decision latency, milliseconds (`None`: no decision was timed).
+    pub decide_ms_p50: Option<f64>,
+    /// 90th-percentile decision latency, milliseconds (`None`: no decision was timed).
+    pub decide_ms_p90: Option<f64>,
 }
 
 fn fraction(n: usize, of: usize) -> f64 {
@@ -96,22 +96,32 @@ fn fraction(n: usize, of: usize) -> f64 {
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    mean_of_some(values).unwrap_or(0.0)
+}
+
+/// The mean, or `None` for no values.
+fn mean_of_some(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-    if n == 0 { 0.0 } else { sum / n as f64 }
+    (n > 0).then(|| sum / n as f64)
 }
 
 /// The q-quantile (0..=1) by linear interpolation between closest ranks
 /// (numpy's default); 0 for no values.
 pub fn percentile(values: &[f64], q: f64) -> f64 {
+    quantile(values, q).unwrap_or(0.0)
+}
+
+/// [`percentile`] over the finite values, `None` when there are none.
+fn quantile(values: &[f64], q: f64) -> Option<f64> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
-        return 0.0;
+        return None;
     }
     v.sort_by(f64::total_cmp);
     let pos = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
     let lo = pos.floor() as usize;
     let hi = pos.ceil() as usize;
-    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+    Some(v[lo] + (v[hi] - v[lo]) * (pos - lo as f64))
 }
 
 /// Summarizes one run.
@@ -145,18 +155,20 @@ pub fn summarize(outcomes: &[EpisodeOutcome]) -> RunMetrics {
             .map(|(k, (s, t))| (k, fraction(s, t)))
             .collect(),
         nla_f1: mean(outcomes.iter().map(EpisodeOutcome::nla_f1)),
-        view_similarity: mean(outcomes.iter().filter_map(|o| o.view_similarity)),
+        view_similarity: mean_of_some(outcomes.iter().filter_map(|o| o.view_similarity)),
         collisions_per_episode: mean(outcomes.iter().map(|o| f64::from(o.collisions))),
         steps: mean(outcomes.iter().map(|o| f64::from(o.steps))),
         path_length: mean(outcomes.iter().map(|o| o.path_length)),
-        decide_ms_p50: percentile(&decide, 0.5),
-        decide_ms_p90: percentile(&decide, 0.9),
+        decide_ms_p50: quantile(&decide, 0.5),
+        decide_ms_p90: quantile(&decide, 0.9),
     }
 }
 
 /// The mean of several runs, field by field (as the paper's appendix reports).
 pub fn mean_of_runs(runs: &[RunMetrics]) -> RunMetrics {
     let avg = |f: &dyn Fn(&RunMetrics) -> f64| mean(runs.iter().map(f));
+    // Over the runs that have the value.
+    let avg_some = |f: &dyn Fn(&RunMetrics) -> Option<f64>| mean_of_some(runs.iter().filter_map(f));
     let keyed = |f: &dyn Fn(&RunMetrics) -> &BTreeMap<String, f64>| {
         let mut keys: Vec<&String> = runs.iter().flat_map(|r| f(r).keys()).collect();
         keys.sort();
@@ -176,12 +188,12 @@ pub fn mean_of_runs(runs: &[RunMetrics]) -> RunMetrics {
         task_success: avg(&|r| r.task_success),
         task_success_by_category: keyed(&|r| &r.task_success_by_category),
         nla_f1: avg(&|r| r.nla_f1),
-        view_similarity: avg(&|r| r.view_similarity),
+        view_similarity: avg_some(&|r| r.view_similarity),
         collisions_per_episode: avg(&|r| r.collisions_per_episode),
         steps: avg(&|r| r.steps),
         path_length: avg(&|r| r.path_length),
-        decide_ms_p50: avg(&|r| r.decide_ms_p50),
-        decide_ms_p90: avg(&|r| r.decide_ms_p90),
+        decide_ms_p50: avg_some(&|r| r.decide_ms_p50),
+        decide_ms_p90: avg_some(&|r| r.decide_ms_p90),
     }
 }
 
@@ -237,8 +249,35 @@ mod tests {
         assert!((m.nla_f1 - (1.0 + 4.0 / 7.0) / 4.0).abs() < 1e-12);
         assert!((m.collisions_per_episode - 2.0).abs() < 1e-12);
         // 16 latencies: 1,2,3,4 four times; p50 = 2.5, p90 = 4.
-        assert!((m.decide_ms_p50 - 2.5).abs() < 1e-12);
-        assert!((m.decide_ms_p90 - 4.0).abs() < 1e-12);
+        assert!((m.decide_ms_p50.unwrap() - 2.5).abs() < 1e-12);
+        assert!((m.decide_ms_p90.unwrap() - 4.0).abs() < 1e-12);
+        assert!((m.view_similarity.unwrap() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_metric_with_no_values_is_none_not_zero() {
+        // Reported as 0.000 before: a perfect-looking latency, the worst view similarity.
+        let mut o = outcome(true, Some(0.4), true, "Say hi");
+        o.view_similarity = None;
+        o.decide_ms.clear();
+        let m = summarize(&[o.clone(), o]);
+        assert_eq!(
+            (m.view_similarity, m.decide_ms_p50, m.decide_ms_p90),
+            (None, None, None)
+        );
+        let v = serde_json::to_value(&m).unwrap();
+        assert!(
+            v["view_similarity"].is_null() && v["decide_ms_p50"].is_null(),
+            "{v}"
+        );
+        let back: RunMetrics = serde_json::from_value(v).unwrap();
+        assert_eq!(back, m);
+        // The mean of runs is over the runs that have the value.
+        let timed = summarize(&[outcome(true, Some(0.4), true, "")]);
+        let mean = mean_of_runs(&[m.clone(), timed]);
+        assert!((mean.decide_ms_p50.unwrap() - 2.5).abs() < 1e-12);
+        assert!((mean.view_similarity.unwrap() - 0.5).abs() < 1e-12);
+        assert_eq!(mean_of_runs(&[m.clone(), m]).view_similarity, None);
     }
 
     #[test]

@@ -13,6 +13,8 @@
 //! `task_success_by_category`, `nla_f1`, `view_similarity`,
 //! `collisions_per_episode`, `steps`, `path_length`, `decide_ms_p50` and
 //! `decide_ms_p90`. Fractions are in 0..=1; the Markdown shows percentages.
+//! `view_similarity` and the latencies are `null` (Markdown and HTML: `n/a`) when no
+//! episode of the run has one.
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -171,6 +173,9 @@ impl Report {
         let _ = writeln!(md, "- Distance to goal: {}.", self.geodesic);
         let _ = writeln!(md, "- View similarity: {}.\n", self.view_similarity);
         let pct = |v: f64| format!("{:.1}", v * 100.0);
+        // A metric no episode has a value for.
+        let or_na =
+            |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:.digits$}"));
         let _ = writeln!(md, "## Summary (mean of runs)\n");
         let _ = writeln!(
             md,
@@ -181,16 +186,16 @@ impl Report {
             let m = &s.mean;
             let _ = writeln!(
                 md,
-                "| {name} | {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.1} | {:.2} | {:.2} |",
+                "| {name} | {} | {} | {} | {:.3} | {} | {:.2} | {:.1} | {} | {} |",
                 pct(m.task_success),
                 pct(m.success_at.get("1.0").copied().unwrap_or(0.0)),
                 pct(m.success_at.get("2.0").copied().unwrap_or(0.0)),
                 m.nla_f1,
-                m.view_similarity,
+                or_na(m.view_similarity, 3),
                 m.collisions_per_episode,
                 m.steps,
-                m.decide_ms_p50,
-                m.decide_ms_p90
+                or_na(m.decide_ms_p50, 2),
+                or_na(m.decide_ms_p90, 2)
             );
         }
         for (name, s) in &self.suites {
@@ -211,10 +216,10 @@ impl Report {
                     .map(|d| pct(m.success_at.get(&threshold_key(*d)).copied().unwrap_or(0.0)))
                     .collect();
                 format!(
-                    "| {label} | {} | {:.3} | {:.3} | {} |",
+                    "| {label} | {} | {:.3} | {} | {} |",
                     sr.join(" | "),
                     m.nla_f1,
-                    m.view_similarity,
+                    or_na(m.view_similarity, 3),
                     pct(m.task_success)
                 )
             };
