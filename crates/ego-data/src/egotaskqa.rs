@@ -180,6 +180,16 @@ fn units(config: &EgoTaskQaConfig) -> Result<Vec<(String, Unit)>> {
     })?;
     let mut out = Vec::new();
     for (video, people) in all {
+        // A folder under the poses and the videos: one plain name.
+        let mut parts = Path::new(&video).components();
+        let one_name = match (parts.next(), parts.next()) {
+            (Some(std::path::Component::Normal(_)), None) => Ok(()),
+            _ => Err(format!("{video:?} is not one plain folder name")),
+        };
+        if let Err(why) = one_name {
+            let line = locate(&text, &[&format!("\"{video}\"")]);
+            return Err(Error::line(&config.intervals, line, format!("video {why}")));
+        }
         for (person, mut actions) in people {
             let line = locate(&text, &[&format!("\"{video}\""), &format!("\"{person}\"")]);
             let n = person

@@ -5,6 +5,35 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+/// `root` joined with `name`, a path an input file gives: relative, and inside `root`
+/// by its components (no root, drive or `..`), so a downloaded annotation file cannot
+/// pull files from elsewhere on the disk into a dataset. `Err` says why not.
+pub(crate) fn inside(root: &Path, name: &str) -> std::result::Result<PathBuf, String> {
+    relative_inside(name)?;
+    Ok(root.join(name))
+}
+
+/// Whether `name` is a relative path that stays in its folder: not empty, and only
+/// plain names and `.` as components. `Err` says why not.
+pub(crate) fn relative_inside(name: &str) -> std::result::Result<(), String> {
+    use std::path::Component;
+    if name.is_empty() {
+        return Err("an empty name".into());
+    }
+    for c in Path::new(name).components() {
+        match c {
+            Component::Normal(_) | Component::CurDir => {}
+            Component::ParentDir => return Err(format!("{name:?} leaves its folder (`..`)")),
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(format!(
+                    "{name:?} is absolute; names are relative to their folder"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Writes `bytes` to `path` atomically (`ego_context::write_atomic`, the
 /// workspace's one), making its folder first, so a reader (or a resumed build)
 /// never sees half a file.
@@ -247,6 +276,25 @@ pub(crate) fn unit_id(raw: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_name_from_an_input_file_stays_inside_its_folder() {
+        let root = Path::new("/data/tum");
+        assert_eq!(
+            inside(root, "rgb/1.png").unwrap(),
+            Path::new("/data/tum/rgb/1.png")
+        );
+        assert!(inside(root, "./rgb/1.png").is_ok());
+        for (name, why) in [
+            ("../x.png", "leaves its folder"),
+            ("rgb/../../x.png", "leaves its folder"),
+            ("/etc/hostname", "is absolute"),
+            ("", "empty"),
+        ] {
+            let e = inside(root, name).unwrap_err();
+            assert!(e.contains(why), "{name:?}: {e}");
+        }
+    }
 
     #[test]
     fn a_gzip_bomb_stops_at_the_limit() {

@@ -57,9 +57,11 @@ pub fn read_frame_list(path: &Path) -> Result<Vec<TimedFrame>> {
                 format!("time stamp {t} is before the previous line's {}", prev.t),
             ));
         }
+        let image =
+            crate::files::inside(base, name).map_err(|why| Error::line(path, i + 1, why))?;
         frames.push(TimedFrame {
             t,
-            path: base.join(name),
+            path: image,
             line: i + 1,
         });
     }
@@ -237,6 +239,27 @@ mod tests {
     fn pose(t: f64, x: f64, yaw: f64) -> CameraPose {
         let (s, c) = ((yaw / 2.0).sin(), (yaw / 2.0).cos());
         CameraPose::from_quaternion(t, [x, 0.0, 0.0], [0.0, s, 0.0, c]).unwrap()
+    }
+
+    #[test]
+    fn a_listed_image_outside_the_lists_folder_is_refused_with_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let list = dir.path().join("rgb.txt");
+        for name in ["../secret.png", "/etc/hostname", "rgb/../../x.png"] {
+            std::fs::write(
+                &list,
+                format!("# timestamp filename\n0.0 rgb/0.png\n0.1 {name}\n"),
+            )
+            .unwrap();
+            let e = read_frame_list(&list).unwrap_err().to_string();
+            assert!(
+                e.contains("rgb.txt") && e.contains('3') && e.contains(name),
+                "{e}"
+            );
+        }
+        std::fs::write(&list, "0.0 rgb/0.png\n0.1 ./rgb/1.png\n").unwrap();
+        let frames = read_frame_list(&list).unwrap();
+        assert_eq!(frames[1].path, dir.path().join("./rgb/1.png"));
     }
 
     #[test]

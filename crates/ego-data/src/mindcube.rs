@@ -38,7 +38,7 @@
 //! Paths must stay inside the images folder (absolute paths and `..` are
 //! refused, naming the line); the file is read up to [`MAX_MINDCUBE_BYTES`].
 
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
 use ego_context::{HistoryEntry, ImageOptions, RecentEntry, Sample};
 use serde::Deserialize;
@@ -146,12 +146,11 @@ fn read_records(path: &Path, fraction: f64, seed: u64) -> Result<Vec<(String, (u
                 r.images.len()
             )));
         }
-        if let Some(p) = r.images.iter().find(|p| {
-            p.is_empty()
-                || Path::new(p)
-                    .components()
-                    .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
-        }) {
+        if let Some(p) = r
+            .images
+            .iter()
+            .find(|p| crate::files::relative_inside(p).is_err())
+        {
             return Err(at(format!(
                 "image `{p}` must be a relative path inside the images folder"
             )));

@@ -222,6 +222,22 @@ fn build_with_intervals(
 }
 
 #[test]
+fn a_video_name_that_is_not_one_plain_folder_name_is_refused() {
+    // The name becomes `{poses}/{video}/fpvN.tum` and `{frames}/videos/{video}/…`.
+    for video in ["../../home", "/etc", "a/b", ".", ".."] {
+        let intervals =
+            format!(r#"{{"{video}": {{"P1": [["Open [tank] using [hand]", 0, 5, "t"]]}}}}"#);
+        let e = build_with_intervals(&intervals, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("intervals.json") && e.contains("not one plain folder name"),
+            "{video}: {e}"
+        );
+    }
+}
+
+#[test]
 fn regression_actions_beyond_the_last_frame_are_skipped_not_walked() {
     // An interval [0, 1e13] looped over 2e12 frames; an action at frame 1e10 allocated 1.6 GB.
     let t = std::time::Instant::now();
