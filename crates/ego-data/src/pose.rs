@@ -223,6 +223,12 @@ pub const TUM_NANOSECONDS_FROM: i64 = 1_000_000_000_000;
 /// millisecond, read as nanoseconds).
 pub const TUM_NANOSECOND_STEP: i64 = 1_000_000;
 
+/// Integer TUM time stamps whose median step is from this up to
+/// [`TUM_NANOSECOND_STEP`] are refused: as seconds a pose every 10 s or more (no
+/// trajectory a builder can label), so milliseconds or microseconds from the
+/// recording's start (33 or 33,333 at 30 Hz).
+pub const TUM_AMBIGUOUS_STEP: i64 = 10;
+
 /// The earliest nanosecond time stamp since the Unix epoch (1e17 ns: 1973);
 /// integer stamps from [`TUM_NANOSECONDS_FROM`] up to this are refused as
 /// ambiguous (milliseconds or microseconds since the epoch).
@@ -262,10 +268,19 @@ fn tum_unit(stamps: &[Option<i64>], path: &Path, first_line: usize) -> Result<Tu
         ));
     }
     if large || median_step.is_some_and(|m| m >= i128::from(TUM_NANOSECOND_STEP)) {
-        Ok(TumUnit::Nanoseconds)
-    } else {
-        Ok(TumUnit::Seconds)
+        return Ok(TumUnit::Nanoseconds);
     }
+    if let Some(m) = median_step.filter(|&m| m >= i128::from(TUM_AMBIGUOUS_STEP)) {
+        return Err(Error::line(
+            path,
+            first_line,
+            format!(
+                "time stamps are integers {m} apart (the median step): as seconds a pose every \
+                 {m} s, so milliseconds or microseconds? TUM time stamps are seconds; convert the file"
+            ),
+        ));
+    }
+    Ok(TumUnit::Seconds)
 }
 
 /// Seconds of an integer nanosecond count, split so the fraction keeps its digits.
@@ -281,7 +296,9 @@ fn seconds_of_nanos(ns: i64) -> f64 {
 /// habit: `1311868164363181000`) when the first is at least
 /// [`TUM_NANOSECONDS_FROM`] (1e12) or their median step is at least
 /// [`TUM_NANOSECOND_STEP`] (1e6); integer stamps from 1e12 to 1e17 are
-/// refused as ambiguous (milliseconds or microseconds since 1970).
+/// refused as ambiguous (milliseconds or microseconds since 1970), and so are
+/// integer stamps whose median step is from [`TUM_AMBIGUOUS_STEP`] (10) to 1e6
+/// (milliseconds or microseconds from the recording's start).
 pub fn parse_trajectory(text: &str, path: &Path, format: PoseFormat) -> Result<Vec<CameraPose>> {
     let mut rows: Vec<(usize, Vec<f64>)> = Vec::new();
     let mut stamps: Vec<Option<i64>> = Vec::new();

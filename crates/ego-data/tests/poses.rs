@@ -394,6 +394,27 @@ fn seconds_tum_stamps_stay_seconds_and_ambiguous_ones_are_refused() {
         "{e}"
     );
     assert!(e.ends_with("t.tum:2"), "{e}");
+    // Milliseconds and microseconds from the recording's start were read as seconds:
+    // a 0.1 s step became 100 s or 27 hours.
+    for per_second in [1_000.0, 1_000_000.0] {
+        let e = ego_data::parse_trajectory(
+            &restamped(|t| {
+                format!(
+                    "{}",
+                    (t.parse::<f64>().unwrap() * per_second).round() as i64
+                )
+            }),
+            path,
+            PoseFormat::Tum,
+        )
+        .unwrap_err()
+        .to_string();
+        let step = (0.1 * per_second) as i64;
+        assert!(
+            e.contains(&format!("integers {step} apart")) && e.ends_with("t.tum:2"),
+            "{e}"
+        );
+    }
 }
 
 /// A trajectory folder: TUM text, one 8x6 JPEG per pose, the fixture's annotations.

@@ -4,13 +4,17 @@
 use std::sync::Arc;
 
 use ego_action::{Interaction, Manipulation, Speech};
-use ego_runtime::{SkillOutcome, Skills};
+use ego_runtime::{SkillOutcome, Skills, StopHandle};
 
+use crate::api::{ARM_RELEASE, arm_action};
 use crate::body::Arming;
 use crate::presets::PresetTable;
 use crate::rpc::{Rpc, call_ok};
 use crate::speech::Speaker;
 use ego_runtime::Clock;
+
+/// How often a preset's wait reads the stop handle, seconds.
+const STOP_POLL_S: f64 = 0.01;
 
 /// Longest utterance the robot speaks, characters: about 40 s at espeak-ng's 160 words
 /// a minute (an EgoActing question or greeting is a sentence).
@@ -31,12 +35,15 @@ pub struct G1Skills {
     manipulator: Option<Box<dyn Manipulator>>,
     timeout_s: f64,
     arming: Arming,
+    stop: StopHandle,
 }
 
 impl G1Skills {
     /// Skills whose presets go through `rpc`, waiting up to `timeout_s` per reply. Presets
     /// and manipulation move the arms, so they run only while `arming` says the body is
-    /// armed (the body's own, [`crate::G1Body::arming`]); speech always runs.
+    /// armed (the body's own, [`crate::G1Body::arming`]); speech always runs. A preset
+    /// ends within 10 ms of `stop` being raised (the body's stop handle,
+    /// `ego_runtime::Body::stop_handle`), releasing the arm (arm action 99) if it moved it.
     pub fn new(
         rpc: Arc<dyn Rpc>,
         clock: Arc<dyn Clock>,
@@ -44,6 +51,7 @@ impl G1Skills {
         presets: PresetTable,
         timeout_s: f64,
         arming: Arming,
+        stop: StopHandle,
     ) -> G1Skills {
         G1Skills {
             rpc,
@@ -53,6 +61,34 @@ impl G1Skills {
             manipulator: None,
             timeout_s,
             arming,
+            stop,
+        }
+    }
+
+    /// Waits `seconds`, or until the stop is raised: then its cause.
+    fn wait_unless_stopped(&self, seconds: f64) -> Option<String> {
+        let until = self.clock.now() + seconds;
+        loop {
+            if let Some(cause) = self.stop.cause() {
+                return Some(cause.to_string());
+            }
+            let left = until - self.clock.now();
+            if left <= 0.0 {
+                return None;
+            }
+            self.clock.sleep(left.min(STOP_POLL_S));
+        }
+    }
+
+    /// A preset stopped after `sent` of its requests: the arm released if one moved it.
+    fn stopped(&self, preset: &str, sent: usize, moved_arm: bool, cause: &str) -> SkillOutcome {
+        let what = format!("preset `{preset}` stopped after {sent} requests ({cause})");
+        if !moved_arm {
+            return SkillOutcome::failed(what);
+        }
+        match call_ok(self.rpc.as_ref(), &arm_action(ARM_RELEASE), self.timeout_s) {
+            Ok(_) => SkillOutcome::failed(format!("{what}; the arm released")),
+            Err(e) => SkillOutcome::failed(format!("{what}; releasing the arm failed: {e}")),
         }
     }
 
@@ -97,15 +133,22 @@ impl Skills for G1Skills {
             )));
         };
         // Checked once, before the first request: a preset that has begun runs to its
-        // end, whose request puts the arm back down (release, 99).
+        // end, whose request puts the arm back down (release, 99), unless it is stopped.
         if let Some(refused) = self.disarmed(&format!("preset `{preset}`")) {
             return Ok(refused);
         }
-        for step in steps {
+        let mut moved_arm = false;
+        for (sent, step) in steps.iter().enumerate() {
+            if let Some(cause) = self.stop.cause() {
+                return Ok(self.stopped(preset, sent, moved_arm, &cause.to_string()));
+            }
             if let Err(e) = call_ok(self.rpc.as_ref(), &step.request(), self.timeout_s) {
                 return Ok(SkillOutcome::failed(format!("preset `{preset}`: {e}")));
             }
-            self.clock.sleep(step.wait_s);
+            moved_arm |= step.service == "arm";
+            if let Some(cause) = self.wait_unless_stopped(step.wait_s) {
+                return Ok(self.stopped(preset, sent + 1, moved_arm, &cause));
+            }
         }
         Ok(SkillOutcome::ok(format!(
             "preset {preset} ({} requests)",

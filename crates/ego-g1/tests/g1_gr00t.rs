@@ -70,6 +70,7 @@ fn manipulation_sends_the_g1_observation_and_executes_16_row_chunks() {
         PresetTable::default(),
         0.5,
         ego_g1::Arming::always(),
+        ego_runtime::StopHandle::new(),
     )
     .with_manipulator(Box::new(m));
     let o = skills

@@ -22,6 +22,7 @@ fn skills(rec: &Recorder, clock: &ManualClock, voice: bool) -> G1Skills {
         PresetTable::default(),
         0.5,
         ego_g1::Arming::always(),
+        ego_runtime::StopHandle::new(),
     )
 }
 
@@ -135,6 +136,7 @@ fn espeak_ng_writes_speech_length_audio() {
         PresetTable::default(),
         0.5,
         ego_g1::Arming::always(),
+        ego_runtime::StopHandle::new(),
     );
     let o = s
         .speak(&ego_action::Speech::new("ask", "Excuse me, where is the bathroom?").unwrap())
@@ -227,6 +229,7 @@ fn a_disarmed_body_moves_no_arm_but_still_speaks() {
         PresetTable::default(),
         0.5,
         body.arming(),
+        ego_runtime::Body::stop_handle(&body),
     );
     let o = s.interact(&interaction("Shake hands with her")).unwrap();
     assert!(!o.success && o.reason.contains("disarmed"), "{o:?}");
@@ -252,4 +255,68 @@ fn a_disarmed_body_moves_no_arm_but_still_speaks() {
     let o = s.interact(&interaction("Say hi to the boy")).unwrap();
     assert!(!o.success, "{o:?}");
     assert!(rec.sent()[before..].iter().all(|r| r.service != "arm"));
+}
+
+/// A clock that raises `stop` once it reaches `at` seconds (an operator's stop while
+/// the robot holds a gesture).
+#[derive(Clone)]
+struct StopAt {
+    clock: ManualClock,
+    stop: ego_runtime::StopHandle,
+    at: f64,
+}
+
+impl ego_runtime::Clock for StopAt {
+    fn now(&self) -> f64 {
+        self.clock.now()
+    }
+    fn sleep(&self, seconds: f64) {
+        self.clock.sleep(seconds);
+        if self.clock.now() >= self.at {
+            self.stop
+                .raise(ego_runtime::StopCause::Requested("operator".into()));
+        }
+    }
+}
+
+#[test]
+fn a_stop_during_a_presets_hold_releases_the_arm_at_once() {
+    // The 3 s hold of `shake_hands` ran to its end whatever the stop said.
+    let rec = Recorder::new();
+    let stop = ego_runtime::StopHandle::new();
+    let clock = StopAt {
+        clock: ManualClock::new(),
+        stop: stop.clone(),
+        at: 1.0,
+    };
+    let mut s = G1Skills::new(
+        Arc::new(rec.clone()),
+        Arc::new(clock.clone()),
+        Box::new(ego_g1::Mute),
+        PresetTable::default(),
+        0.5,
+        ego_g1::Arming::always(),
+        stop.clone(),
+    );
+    let o = s.interact(&interaction("Shake hands with her")).unwrap();
+    assert!(!o.success, "{o:?}");
+    assert!(
+        o.reason.contains("stopped after 1 requests") && o.reason.contains("the arm released"),
+        "{o:?}"
+    );
+    let ids: Vec<_> = rec
+        .sent()
+        .iter()
+        .map(|r| r.parameter["action_id"].clone())
+        .collect();
+    assert_eq!(ids, [json!(27), json!(99)]);
+    let held = ego_runtime::Clock::now(&clock);
+    assert!((1.0..1.02).contains(&held), "held {held} s of 3");
+    // Still raised: the next preset sends nothing (nothing moved, nothing to release).
+    let o = s.interact(&interaction("Say hi to the boy")).unwrap();
+    assert!(
+        !o.success && o.reason.contains("stopped after 0 requests"),
+        "{o:?}"
+    );
+    assert_eq!(rec.sent().len(), 2);
 }

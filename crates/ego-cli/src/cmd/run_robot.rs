@@ -238,6 +238,7 @@ impl RobotArgs {
             self.presets()?,
             1.0,
             body.arming(),
+            body.stop_handle(),
         );
         let config = self.agent_config(agent, 30.0)?;
         let mut ex = Executor::new(config.executor)?;
@@ -323,6 +324,7 @@ impl RobotArgs {
             self.presets()?,
             1.0,
             body.arming(),
+            body.stop_handle(),
         );
         match &self.gr00t {
             // Disarmed means the arms too: nothing is sent on rt/arm_sdk without --enable.
