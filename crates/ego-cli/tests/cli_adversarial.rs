@@ -303,6 +303,29 @@ fn options_out_of_range_are_usage_errors_naming_the_range() {
 }
 
 #[test]
+fn regression_max_pixels_is_held_to_a_range() {
+    // 0 refused every image; 2^64-1 turned off the check and the decoder's memory cap.
+    for args in [
+        &["prompt", "--sample", "s.json", "--max-pixels", "0"][..],
+        &[
+            "act",
+            "--sample",
+            "s.json",
+            "--max-pixels",
+            "18446744073709551615",
+        ],
+    ] {
+        let o = egoactor(args, b"");
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains("--max-pixels") && text(&o.stderr).contains("1..=268435456"),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+    }
+}
+
+#[test]
 fn resting_fsm_modes_and_unknown_loco_services_are_refused_before_anything_is_sent() {
     let dry = [
         "run",

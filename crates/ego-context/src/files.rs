@@ -10,6 +10,37 @@ use std::path::Path;
 /// midway leaves them behind, and they are safe to remove.
 pub const TEMP_SUFFIX: &str = ".egoactor-tmp";
 
+/// Largest image file a sample may name (a 40-megapixel PNG at its worst is about
+/// 160 MB).
+pub(crate) const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
+/// Largest sample or template file (a sample of 13 `data:` URL images is a few MB).
+pub(crate) const MAX_TEXT_FILE_BYTES: u64 = 64 << 20;
+
+/// The bytes of the regular file at `path`, if there are at most `limit`: a sample
+/// naming `/dev/zero` or a FIFO would otherwise be read for ever.
+pub(crate) fn read_at_most(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind, Read};
+    let file = std::fs::File::open(path)?;
+    if !file.metadata()?.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(Error::new(
+            ErrorKind::InvalidData,
+            format!("larger than {limit} bytes"),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// [`read_at_most`] as UTF-8 text.
+pub(crate) fn read_text_at_most(path: &Path, limit: u64) -> std::io::Result<String> {
+    String::from_utf8(read_at_most(path, limit)?)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.utf8_error()))
+}
+
 /// A temporary file beside `path` (its folder must exist), named for
 /// [`TEMP_SUFFIX`], to be persisted over `path`. It is created with the
 /// permissions an ordinary file gets (0666 less the umask on Unix), not

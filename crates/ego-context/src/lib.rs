@@ -68,7 +68,8 @@ pub use self::files::{TEMP_SUFFIX, temp_file_beside, write_atomic};
 pub use self::memory::{EpisodeMemory, history_image};
 pub use self::openai::{ChatMessage, ChatOptions, ChatRequest, ContentPart, ImageUrl};
 pub use self::pixels::{
-    EncodedImage, ImageOptions, decode_image, decode_image_url, scale_and_encode, target_size,
+    EncodedImage, ImageOptions, MAX_ASPECT_RATIO, decode_image, decode_image_url, scale_and_encode,
+    target_size,
 };
 pub use self::prompt::{DEFAULT_TEMPLATE, IMAGE_PLACEHOLDER, Part, Prompt, Slot};
 pub use self::sample::{HistoryEntry, ImageRef, PreparedImages, RecentEntry, Sample};

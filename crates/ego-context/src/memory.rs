@@ -95,6 +95,12 @@ impl EpisodeMemory {
                 self.frames.len()
             )));
         }
+        if let Some(why) = crate::pixels::aspect_refusal(w, h) {
+            return Err(Error::InvalidFrame(format!(
+                "frame {}: {why}",
+                self.frames.len()
+            )));
+        }
         if u64::from(w) * u64::from(h) > self.options.max_pixels {
             let origin = format!("frame {}", self.frames.len());
             return Err(Error::ImageTooLarge {

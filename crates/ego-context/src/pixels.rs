@@ -62,6 +62,21 @@ pub fn target_size(width: u32, height: u32, target_height: u32) -> (u32, u32) {
     )
 }
 
+/// The widest aspect ratio (long side to short side) a frame may have: Qwen3-VL's
+/// processor refuses more, and scaled to 480 rows a 40000×1 image would be 19 million
+/// pixels wide (28 GB).
+pub const MAX_ASPECT_RATIO: u64 = 200;
+
+/// Why a `width`×`height` image is too narrow or too wide to scale, if it is.
+pub(crate) fn aspect_refusal(width: u32, height: u32) -> Option<String> {
+    let (long, short) = (width.max(height), width.min(height));
+    (short > 0 && u64::from(long) > MAX_ASPECT_RATIO * u64::from(short)).then(|| {
+        format!(
+            "a {width}x{height} image is more than {MAX_ASPECT_RATIO} times as long as it is wide"
+        )
+    })
+}
+
 /// A JPEG at its final size, shared by `Arc` between samples and renderings.
 /// Its base64 `data:` URL is computed once, on first use.
 #[derive(Debug)]
@@ -140,6 +155,9 @@ pub fn scale_and_encode(image: &RgbImage, target_height: u32, quality: u8) -> Re
     };
     if image.width() == 0 || image.height() == 0 || target_height == 0 {
         return Err(err("zero-sized image".into()));
+    }
+    if let Some(why) = aspect_refusal(image.width(), image.height()) {
+        return Err(err(why));
     }
     if (w, h) == image.dimensions() {
         return encode_jpeg(image, quality);
@@ -341,6 +359,12 @@ pub fn decode_image(bytes: &[u8], max_pixels: u64, origin: &str) -> Result<RgbIm
             origin: origin.into(),
         });
     }
+    if let Some(message) = aspect_refusal(width, height) {
+        return Err(Error::Decode {
+            message,
+            origin: origin.into(),
+        });
+    }
     decode_probed(bytes, format, max_pixels, origin)
 }
 
@@ -404,6 +428,34 @@ mod tests {
         RgbImage::from_fn(w, h, |x, y| {
             image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x + y) % 256) as u8])
         })
+    }
+
+    #[test]
+    fn regression_an_image_past_200_to_1_is_refused_before_it_is_scaled() {
+        // 40000x1 passed the 40 MP limit; at 480 rows it became 19.2 M x 480 (27.6 GB).
+        let mut png = std::io::Cursor::new(Vec::new());
+        gradient(40_000, 1)
+            .write_to(&mut png, image::ImageFormat::Png)
+            .unwrap();
+        let e = decode_image(png.get_ref(), 40_000_000, "wide.png")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("40000x1") && e.contains("200 times") && e.contains("wide.png"),
+            "{e}"
+        );
+        let e = scale_and_encode(&gradient(1, 201), 480, 90)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("200 times"), "{e}");
+        // 200:1 exactly still scales: 96000x480 is past JPEG's 65535, 400x2 is not.
+        assert_eq!(
+            scale_and_encode(&gradient(400, 2), 2, 90).unwrap().width(),
+            400
+        );
+        let mut m = crate::EpisodeMemory::new("walk");
+        let e = m.push_frame(0.0, gradient(603, 3)).unwrap_err().to_string();
+        assert!(e.contains("frame 0") && e.contains("200 times"), "{e}");
     }
 
     #[test]

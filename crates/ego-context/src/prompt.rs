@@ -110,11 +110,12 @@ impl Prompt {
     /// Reads and compiles a template file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let src = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            what: "template",
-            path: path.into(),
-            source,
-        })?;
+        let src = crate::files::read_text_at_most(path, crate::files::MAX_TEXT_FILE_BYTES)
+            .map_err(|source| Error::Io {
+                what: "template",
+                path: path.into(),
+                source,
+            })?;
         Self::compile(src, Some(path.into()))
     }
 

@@ -63,7 +63,8 @@ impl ImageRef {
                     Some(dir) if p.is_relative() => dir.join(p),
                     _ => p.clone(),
                 };
-                let bytes = std::fs::read(&path).map_err(|source| Error::Io {
+                let bytes = crate::files::read_at_most(&path, crate::files::MAX_IMAGE_FILE_BYTES)
+                    .map_err(|source| Error::Io {
                     what: "image",
                     path: path.clone(),
                     source,
@@ -248,11 +249,12 @@ impl Sample {
     /// Reads a sample file; relative image paths resolve against its folder.
     pub fn read(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            what: "sample",
-            path: path.into(),
-            source,
-        })?;
+        let text = crate::files::read_text_at_most(path, crate::files::MAX_TEXT_FILE_BYTES)
+            .map_err(|source| Error::Io {
+                what: "sample",
+                path: path.into(),
+                source,
+            })?;
         let sample: Self = serde_json::from_str(&text).map_err(|source| Error::SampleJson {
             path: Some(path.into()),
             source,
@@ -398,6 +400,29 @@ mod tests {
             .contains("history holds 11")
         );
         assert!(err(r#"{"instruction":"x""#).contains("invalid sample JSON"));
+    }
+
+    #[test]
+    fn regression_an_image_that_is_a_device_or_too_large_is_refused_unread() {
+        // `/dev/zero` was read until memory ran out.
+        let s = Sample::from_json(
+            r#"{"instruction":"x","recent":[{"image":"/dev/zero","t":0,"actions":null}]}"#,
+        )
+        .unwrap();
+        let e = s.prepare_images(&ImageOptions::default()).unwrap_err();
+        let why = std::error::Error::source(&e).unwrap().to_string();
+        assert!(
+            e.to_string().ends_with("/dev/zero") && why == "not a regular file",
+            "{e}: {why}"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let big = dir.path().join("big.png");
+        std::fs::File::create(&big)
+            .unwrap()
+            .set_len(crate::files::MAX_IMAGE_FILE_BYTES + 1)
+            .unwrap();
+        let e = crate::files::read_at_most(&big, crate::files::MAX_IMAGE_FILE_BYTES).unwrap_err();
+        assert!(e.to_string().contains("larger than"), "{e}");
     }
 
     #[test]

@@ -57,8 +57,10 @@ pub struct Args {
     /// Extra attempts after connection errors and 5xx answers (never after 4xx).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(0..=100))]
     retries: u32,
-    /// Reject images with more pixels than this, before decoding.
-    #[arg(long, default_value_t = ImageOptions::default().max_pixels)]
+    /// Reject images with more pixels than this, before decoding (1 to 2^28: a decode
+    /// may allocate 8 bytes a pixel).
+    #[arg(long, default_value_t = ImageOptions::default().max_pixels,
+          value_parser = clap::value_parser!(u64).range(1..=(1 << 28)))]
     max_pixels: u64,
 }
 

@@ -42,8 +42,10 @@ pub struct Args {
     /// Token budget of the OpenAI body.
     #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=1 << 20))]
     max_tokens: u32,
-    /// Reject images with more pixels than this, before decoding.
-    #[arg(long, default_value_t = ImageOptions::default().max_pixels)]
+    /// Reject images with more pixels than this, before decoding (1 to 2^28: a decode
+    /// may allocate 8 bytes a pixel).
+    #[arg(long, default_value_t = ImageOptions::default().max_pixels,
+          value_parser = clap::value_parser!(u64).range(1..=(1 << 28)))]
     max_pixels: u64,
 }
 
