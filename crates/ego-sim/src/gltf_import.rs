@@ -17,7 +17,9 @@
 //!
 //! Every count, offset and size read from the file is checked before it is
 //! used, and the whole load is bounded: [`MAX_GLTF_BYTES`] per file read,
-//! [`MAX_GLTF_TRIANGLES`], [`MAX_TEXTURE_SIDE`] and [`MAX_TEXTURE_BYTES`].
+//! [`MAX_GLTF_URI_BYTES`] in all, [`MAX_GLTF_TRIANGLES`], [`MAX_TEXTURE_SIDE`] and
+//! [`MAX_TEXTURE_BYTES`]; each node is visited once (the specification's disjoint
+//! trees), and a URI names a file in the document's folder or below it.
 //! What cannot be used (an image format without a decoder here, a points or
 //! lines primitive) is skipped and listed in [`GltfScene::skipped`].
 
@@ -41,6 +43,9 @@ pub const MAX_GLTF_TRIANGLES: usize = 20_000_000;
 pub const MAX_TEXTURE_BYTES: u64 = 3 << 30;
 /// Deepest node hierarchy followed.
 const MAX_NODE_DEPTH: usize = 64;
+/// Most bytes read from the files a document's URIs name, all together (100 buffers
+/// naming one 1.9 GB file would otherwise hold 190 GB).
+pub const MAX_GLTF_URI_BYTES: u64 = 4 << 30;
 
 /// Which axis of a glTF file points up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -97,8 +102,11 @@ pub fn load_gltf(path: &Path, up: UpAxis) -> Result<GltfScene> {
         paints: Vec::new(),
         skipped: Vec::new(),
         up,
+        visited: Vec::new(),
+        uri_bytes: 0,
     };
     let gltf::Gltf { document, blob } = gltf;
+    loader.visited = vec![false; document.nodes().count()];
     loader.load_buffers(&document, blob).map_err(fail)?;
     let scene = document
         .default_scene()
@@ -180,11 +188,16 @@ struct Loader<'p> {
     paints: Vec<Paint>,
     skipped: Vec<String>,
     up: UpAxis,
+    /// Nodes reached so far, by index: each is reached once.
+    visited: Vec<bool>,
+    /// Bytes read from URI files so far.
+    uri_bytes: u64,
 }
 
-/// The bytes a URI names: a `data:` URI, or a file relative to the document.
+/// The bytes a URI names: a `data:` URI, or a file in the document's folder or below.
 fn uri_bytes(base: &Path, uri: &str) -> std::result::Result<Vec<u8>, String> {
     use base64::Engine as _;
+    use std::path::Component;
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, data) = rest
             .split_once(";base64,")
@@ -198,7 +211,16 @@ fn uri_bytes(base: &Path, uri: &str) -> std::result::Result<Vec<u8>, String> {
             "URI `{uri}` is not a local file (nothing is downloaded)"
         ));
     }
-    let file: PathBuf = base.join(percent_decode(uri)?);
+    let name = percent_decode(uri)?;
+    if Path::new(&name)
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_) | Component::CurDir))
+    {
+        return Err(format!(
+            "URI `{uri}` leaves the document's folder (absolute, or `..`)"
+        ));
+    }
+    let file: PathBuf = base.join(name);
     read_bounded(&file).map_err(|e| e.to_string())
 }
 
@@ -225,6 +247,18 @@ fn percent_decode(uri: &str) -> std::result::Result<String, String> {
 }
 
 impl Loader<'_> {
+    /// [`uri_bytes`], counted against [`MAX_GLTF_URI_BYTES`].
+    fn read_uri(&mut self, uri: &str) -> std::result::Result<Vec<u8>, String> {
+        let bytes = uri_bytes(self.base, uri)?;
+        self.uri_bytes += bytes.len() as u64;
+        if self.uri_bytes > MAX_GLTF_URI_BYTES {
+            return Err(format!(
+                "the files the document names hold more than {MAX_GLTF_URI_BYTES} bytes in all"
+            ));
+        }
+        Ok(bytes)
+    }
+
     fn load_buffers(
         &mut self,
         doc: &gltf::Document,
@@ -238,9 +272,9 @@ impl Loader<'_> {
                         b.index()
                     )
                 })?,
-                gltf::buffer::Source::Uri(uri) => {
-                    uri_bytes(self.base, uri).map_err(|e| format!("buffer {}: {e}", b.index()))?
-                }
+                gltf::buffer::Source::Uri(uri) => self
+                    .read_uri(uri)
+                    .map_err(|e| format!("buffer {}: {e}", b.index()))?,
             };
             if data.len() < b.length() {
                 return Err(format!(
@@ -336,6 +370,17 @@ impl Loader<'_> {
                 "node {}: hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?)",
                 node.index()
             ));
+        }
+        // glTF's nodes are disjoint trees: a node reached twice (the child of two nodes)
+        // made a file of 64 nodes a walk of 2^63.
+        match self.visited.get_mut(node.index()) {
+            Some(seen) if !*seen => *seen = true,
+            _ => {
+                return Err(format!(
+                    "node {}: reached twice (a child of two nodes, or listed twice in the scene)",
+                    node.index()
+                ));
+            }
         }
         let local = node.transform().matrix().map(|c| c.map(f64::from));
         let world = mul(&parent, &local);
@@ -584,7 +629,7 @@ impl Loader<'_> {
         let bytes = match image.source() {
             gltf::image::Source::View { view, .. } => self.view(&view)?.to_vec(),
             gltf::image::Source::Uri { uri, .. } => {
-                uri_bytes(self.base, uri).map_err(|e| format!("{at}: {e}"))?
+                self.read_uri(uri).map_err(|e| format!("{at}: {e}"))?
             }
         };
         let decoded = match decode_image(&bytes) {

@@ -393,6 +393,52 @@ fn broken_and_hostile_files_are_refused_with_the_reason_and_never_panic() {
     }
 }
 
+#[test]
+fn regression_shared_children_and_uris_outside_the_folder_are_refused() {
+    let pos = f32s(&[-1.0, 2.4, -2.0, -1.0, 0.4, -2.0, 1.0, 0.4, -2.0]);
+    let good = gltf_json(
+        &[("POSITION", "VEC3", 3, pos)],
+        &[0, 1, 2],
+        &png(1, 1, vec![9, 9, 9]),
+        UNLIT,
+    );
+    // Node k has node k+1 twice as its child: a walk of 2^63 visits for 64 nodes.
+    let mut nodes: Vec<String> = (0..63)
+        .map(|k| format!(r#"{{"children":[{0},{0}]}}"#, k + 1))
+        .collect();
+    nodes.push(r#"{"mesh":0}"#.into());
+    let shared = good.replace(
+        r#""nodes":[{"mesh":0}]"#,
+        &format!(r#""nodes":[{}]"#, nodes.join(",")),
+    );
+    assert_ne!(shared, good);
+    let t = std::time::Instant::now();
+    let (_dir, path) = temp_file("shared.gltf", shared.as_bytes());
+    let err = load_gltf(&path, UpAxis::Y).unwrap_err().to_string();
+    assert!(err.contains("node 63: reached twice"), "{err}");
+    assert!(t.elapsed().as_secs() < 10, "{:?}", t.elapsed());
+    // A scene listing a node twice is the same.
+    let twice = good.replace(
+        r#""scenes":[{"nodes":[0]}]"#,
+        r#""scenes":[{"nodes":[0,0]}]"#,
+    );
+    let (_dir, path) = temp_file("twice.gltf", twice.as_bytes());
+    let err = load_gltf(&path, UpAxis::Y).unwrap_err().to_string();
+    assert!(err.contains("node 0: reached twice"), "{err}");
+    // Buffers and images name files in the document's folder or below it.
+    for uri in [
+        "../x.bin#",
+        "/etc/hostname#",
+        "sub/../../x.bin#",
+        "%2Fetc%2Fhostname#",
+    ] {
+        let doc = good.replace("data:application/octet-stream;base64,", uri);
+        let (_dir, path) = temp_file("out.gltf", doc.as_bytes());
+        let err = load_gltf(&path, UpAxis::Y).unwrap_err().to_string();
+        assert!(err.contains("leaves the document's folder"), "{uri}: {err}");
+    }
+}
+
 /// Khronos sample models as Debian's `assimp-testmodels` package ships them
 /// (`/usr/share/assimp/models/glTF2`; .ci/run installs it). Skipped when
 /// absent unless `EGO_GLTF_SAMPLES_REQUIRED=1`.
