@@ -49,7 +49,13 @@ pub struct LoadOptions {
     pub name: Option<String>,
     /// Vision features kept for frames seen again (0 disables the cache).
     pub vision_cache: usize,
+    /// Most bytes of vision features the cache holds ([`DEFAULT_VISION_CACHE_BYTES`]).
+    pub vision_cache_bytes: u64,
 }
+
+/// [`LoadOptions::vision_cache_bytes`]' default, 2 GiB: the 13 frames of about 10
+/// EgoActing sessions for the 4B model in f32 (some 90 MB each), more in bf16.
+pub const DEFAULT_VISION_CACHE_BYTES: u64 = 2 << 30;
 
 impl Default for LoadOptions {
     fn default() -> Self {
@@ -59,6 +65,7 @@ impl Default for LoadOptions {
             dtype: None,
             name: None,
             vision_cache: 64,
+            vision_cache_bytes: DEFAULT_VISION_CACHE_BYTES,
         }
     }
 }
@@ -267,7 +274,7 @@ impl Engine {
             processor,
             stop_ids,
             image_pad,
-            cache: VisionCache::new(options.vision_cache),
+            cache: VisionCache::new(options.vision_cache, options.vision_cache_bytes),
             name,
             device: options.device.clone(),
             dtype,

@@ -67,7 +67,8 @@ pub use self::config::{
     RopeParameters, TextConfig, TokenIds, VisionConfig,
 };
 pub use self::engine::{
-    Engine, FinishReason, GenerateOptions, Generation, GenerationTimings, LoadOptions,
+    DEFAULT_VISION_CACHE_BYTES, Engine, FinishReason, GenerateOptions, Generation,
+    GenerationTimings, LoadOptions,
 };
 pub use self::error::{Error, Limit, Result};
 pub use self::messages::{Content, Message, MessageContent, load_image, messages_from_chat};

@@ -68,43 +68,73 @@ impl ImageInput {
 /// (frame identity, processed width, processed height).
 pub(crate) type CacheKey = (u64, u32, u32);
 
-/// A bounded map from frames to their vision features, oldest out first.
+/// A map from frames to their vision features, bounded in frames and in bytes, oldest
+/// out first.
 pub(crate) struct VisionCache {
     cap: usize,
-    map: HashMap<CacheKey, Arc<VisionFeatures>>,
+    max_bytes: u64,
+    bytes: u64,
+    map: HashMap<CacheKey, (Arc<VisionFeatures>, u64)>,
     order: VecDeque<CacheKey>,
 }
 
+/// Bytes the tensors of `v` hold.
+fn features_bytes(v: &VisionFeatures) -> u64 {
+    std::iter::once(&v.embeds)
+        .chain(&v.deepstack)
+        .map(|t| (t.elem_count() * t.dtype().size_in_bytes()) as u64)
+        .sum()
+}
+
 impl VisionCache {
-    /// A cache of at most `cap` frames (0: no cache).
-    pub(crate) fn new(cap: usize) -> VisionCache {
+    /// A cache of at most `cap` frames holding at most `max_bytes` of features (either
+    /// 0: no cache). One 1280×1280 image's features are about 65 MB for the 4B model in
+    /// f32, so a count alone let distinct large images fill many gigabytes.
+    pub(crate) fn new(cap: usize, max_bytes: u64) -> VisionCache {
         VisionCache {
             cap,
+            max_bytes,
+            bytes: 0,
             map: HashMap::new(),
             order: VecDeque::new(),
         }
     }
 
     pub(crate) fn get(&self, k: &CacheKey) -> Option<Arc<VisionFeatures>> {
-        self.map.get(k).cloned()
+        self.map.get(k).map(|(v, _)| Arc::clone(v))
     }
 
     /// Forgets every frame.
     pub(crate) fn clear(&mut self) {
         self.map.clear();
         self.order.clear();
+        self.bytes = 0;
     }
 
+    /// Bytes of features held.
+    #[cfg(test)]
+    pub(crate) fn bytes(&self) -> u64 {
+        self.bytes
+    }
+
+    /// Keeps `v` for frame `k`, forgetting the oldest frames past either bound; features
+    /// larger than the whole byte bound are not kept.
     pub(crate) fn put(&mut self, k: CacheKey, v: Arc<VisionFeatures>) {
-        if self.cap == 0 {
+        let size = features_bytes(&v);
+        if self.cap == 0 || size > self.max_bytes {
             return;
         }
-        if self.map.insert(k, v).is_none() {
-            self.order.push_back(k);
+        match self.map.insert(k, (v, size)) {
+            Some((_, old)) => self.bytes -= old,
+            None => self.order.push_back(k),
         }
-        while self.order.len() > self.cap {
-            if let Some(old) = self.order.pop_front() {
-                self.map.remove(&old);
+        self.bytes += size;
+        while self.order.len() > self.cap || self.bytes > self.max_bytes {
+            let Some(old) = self.order.pop_front() else {
+                break;
+            };
+            if let Some((_, freed)) = self.map.remove(&old) {
+                self.bytes -= freed;
             }
         }
     }
@@ -113,6 +143,52 @@ impl VisionCache {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Features of `tokens` rows of width 4 in f32 (16 bytes a row), with one deepstack.
+    fn features(tokens: usize) -> Arc<VisionFeatures> {
+        let t = || {
+            candle_core::Tensor::zeros(
+                (tokens, 4),
+                candle_core::DType::F32,
+                &candle_core::Device::Cpu,
+            )
+            .unwrap()
+        };
+        Arc::new(VisionFeatures {
+            embeds: t(),
+            deepstack: vec![t()],
+        })
+    }
+
+    #[test]
+    fn the_cache_forgets_the_oldest_frames_past_its_bytes_as_past_its_count() {
+        // 32 bytes a token (two tensors of 4 f32); a bound of 1000 bytes.
+        let mut c = VisionCache::new(8, 1000);
+        for k in 0..3 {
+            c.put((k, 1, 1), features(10)); // 320 bytes each
+        }
+        assert_eq!(c.bytes(), 960);
+        c.put((3, 1, 1), features(10));
+        assert!(c.get(&(0, 1, 1)).is_none(), "the oldest went");
+        assert!(c.get(&(3, 1, 1)).is_some());
+        assert_eq!(c.bytes(), 960);
+        // Put again: counted once.
+        c.put((3, 1, 1), features(10));
+        assert_eq!(c.bytes(), 960);
+        // Larger than the whole bound: not kept, nothing else lost.
+        c.put((9, 1, 1), features(40));
+        assert!(c.get(&(9, 1, 1)).is_none());
+        assert_eq!(c.bytes(), 960);
+        // The count still bounds it.
+        let mut c = VisionCache::new(2, 1 << 20);
+        for k in 0..5 {
+            c.put((k, 1, 1), features(1));
+        }
+        assert!(c.get(&(2, 1, 1)).is_none() && c.get(&(4, 1, 1)).is_some());
+        assert_eq!(c.bytes(), 64);
+        c.clear();
+        assert_eq!(c.bytes(), 0);
+    }
 
     #[test]
     fn an_encoded_frame_is_keyed_by_its_bytes_and_decodes_to_its_pixels() {

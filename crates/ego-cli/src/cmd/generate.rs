@@ -118,16 +118,23 @@ pub fn device(cpu: bool) -> anyhow::Result<Device> {
 
 /// Loads the engine `choice` names, with the default vision-feature cache.
 pub fn load(choice: &EngineChoice<'_>) -> anyhow::Result<Engine> {
-    load_with(choice, LoadOptions::default().vision_cache)
+    let d = LoadOptions::default();
+    load_with(choice, d.vision_cache, d.vision_cache_bytes)
 }
 
-/// [`load`] with a vision-feature cache of `vision_cache` frames.
-pub fn load_with(choice: &EngineChoice<'_>, vision_cache: usize) -> anyhow::Result<Engine> {
+/// [`load`] with a vision-feature cache of at most `vision_cache` frames and
+/// `vision_cache_bytes` of features.
+pub fn load_with(
+    choice: &EngineChoice<'_>,
+    vision_cache: usize,
+    vision_cache_bytes: u64,
+) -> anyhow::Result<Engine> {
     let options = LoadOptions {
         lora: choice.lora.map(Path::to_path_buf),
         device: device(choice.cpu)?,
         dtype: choice.dtype.dtype(),
         vision_cache,
+        vision_cache_bytes,
         ..LoadOptions::default()
     };
     Engine::load(choice.model_dir, &options)

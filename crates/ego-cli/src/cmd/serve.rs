@@ -73,6 +73,11 @@ pub struct Args {
     /// Frames one session may hold (old frames keep only a small JPEG).
     #[arg(long, default_value_t = 3600, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub max_session_frames: u64,
+    /// Most bytes of vision features kept for frames seen again (0 turns the cache off).
+    /// One 1280x1280 image's are about 65 MB for the 4B model in f32.
+    #[arg(long, default_value_t = ego_qwen3vl::DEFAULT_VISION_CACHE_BYTES,
+          value_parser = clap::value_parser!(u64).range(0..=(1 << 40)))]
+    pub vision_cache_bytes: u64,
     /// Run on the CPU even when built with CUDA.
     #[arg(long)]
     pub cpu: bool,
@@ -116,7 +121,8 @@ impl Args {
             cpu: self.cpu,
             dtype: self.dtype,
         };
-        let mut engine = super::generate::load_with(&choice, vision_cache)?;
+        let mut engine =
+            super::generate::load_with(&choice, vision_cache, self.vision_cache_bytes)?;
         if let Some(n) = &self.name {
             engine = engine.with_name(n.clone());
         }
