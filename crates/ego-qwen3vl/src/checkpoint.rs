@@ -51,6 +51,17 @@ fn shard_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let names: BTreeSet<&String> = index.weight_map.values().collect();
     let mut files = Vec::new();
     for n in names {
+        // A shard is a file of the checkpoint's folder: an index naming `/etc/…` or
+        // `../…` would map any file the user can read.
+        let mut parts = Path::new(n).components();
+        if !matches!(
+            (parts.next(), parts.next()),
+            (Some(std::path::Component::Normal(_)), None)
+        ) {
+            return Err(Error::Unsupported(format!(
+                "weight shard {n:?} in model.safetensors.index.json is not a file name of the checkpoint folder"
+            )));
+        }
         let p = dir.join(n);
         if !p.is_file() {
             return Err(Error::Missing {
@@ -239,5 +250,40 @@ impl Lora {
         }
         self.used.borrow_mut().insert(module.to_string());
         Ok(Some((b.matmul(a)? * self.scale)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn regression_an_index_naming_a_shard_outside_the_folder_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in [
+            "../model-1.safetensors",
+            "/etc/hostname",
+            "sub/model-1.safetensors",
+        ] {
+            let index = serde_json::json!({"weight_map": {"lm_head.weight": name}});
+            std::fs::write(
+                dir.path().join("model.safetensors.index.json"),
+                index.to_string(),
+            )
+            .unwrap();
+            let e = shard_files(dir.path()).unwrap_err().to_string();
+            assert!(
+                e.contains("not a file name of the checkpoint folder"),
+                "{name}: {e}"
+            );
+        }
+        let index = serde_json::json!({"weight_map": {"lm_head.weight": "model-1.safetensors"}});
+        std::fs::write(
+            dir.path().join("model.safetensors.index.json"),
+            index.to_string(),
+        )
+        .unwrap();
+        std::fs::write(dir.path().join("model-1.safetensors"), b"").unwrap();
+        assert_eq!(shard_files(dir.path()).unwrap().len(), 1);
     }
 }

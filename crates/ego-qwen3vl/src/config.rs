@@ -159,8 +159,36 @@ impl TextConfig {
                 "text rope_type {t:?} (only \"default\" M-RoPE)"
             )));
         }
+        for (field, v) in [
+            ("vocab_size", self.vocab_size),
+            ("hidden_size", self.hidden_size),
+            ("intermediate_size", self.intermediate_size),
+            ("head_dim", self.head_dim()),
+        ] {
+            if !(1..=MAX_WIDTH).contains(&v) {
+                return Err(Error::Unsupported(format!(
+                    "text {field} {v} (1 to {MAX_WIDTH})"
+                )));
+            }
+        }
+        if !self.head_dim().is_multiple_of(2) {
+            return Err(Error::Unsupported(format!(
+                "text head_dim {} is odd (rotary halves)",
+                self.head_dim()
+            )));
+        }
+        positive("text rms_norm_eps", self.rms_norm_eps)?;
+        positive("text rope_theta", self.rope_theta())?;
+        if let Some(m) = self.max_position_embeddings
+            && !(1..=MAX_POSITIONS).contains(&m)
+        {
+            return Err(Error::Unsupported(format!(
+                "max_position_embeddings {m} (1 to {MAX_POSITIONS})"
+            )));
+        }
         let s = self.mrope_section();
-        if s.len() != 3 || s.iter().sum::<usize>() != self.head_dim() / 2 {
+        let sum = s.iter().try_fold(0usize, |a, &b| a.checked_add(b));
+        if s.len() != 3 || sum != Some(self.head_dim() / 2) {
             return Err(Error::Unsupported(format!(
                 "mrope_section {s:?} must have 3 entries summing to head_dim/2 = {}",
                 self.head_dim() / 2
@@ -178,6 +206,23 @@ impl TextConfig {
             )));
         }
         Ok(())
+    }
+}
+
+/// Widest size a config may give (vocabulary, widths): Qwen3-VL's largest is 151,936.
+const MAX_WIDTH: usize = 1 << 20;
+
+/// Most positions a model may have: prompt and answer together (Qwen3-VL: 262,144).
+pub(crate) const MAX_POSITIONS: usize = 1 << 20;
+
+/// `v` must be a finite number above 0 that an f32 holds.
+fn positive(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 && v <= f64::from(f32::MAX) {
+        Ok(())
+    } else {
+        Err(Error::Unsupported(format!(
+            "{field} {v} must be a positive finite number"
+        )))
     }
 }
 
@@ -251,6 +296,27 @@ impl VisionConfig {
     }
 
     fn validate(&self) -> Result<()> {
+        if self.in_channels != 3 {
+            return Err(Error::Unsupported(format!(
+                "vision in_channels {} (RGB images: 3)",
+                self.in_channels
+            )));
+        }
+        for (field, v, most) in [
+            ("patch_size", self.patch_size, 64),
+            ("spatial_merge_size", self.spatial_merge_size, 8),
+            ("temporal_patch_size", self.temporal_patch_size, 8),
+            ("hidden_size", self.hidden_size, MAX_WIDTH),
+            ("intermediate_size", self.intermediate_size, MAX_WIDTH),
+            ("out_hidden_size", self.out_hidden_size, MAX_WIDTH),
+        ] {
+            if !(1..=most).contains(&v) {
+                return Err(Error::Unsupported(format!(
+                    "vision {field} {v} (1 to {most})"
+                )));
+            }
+        }
+        positive("vision rope_theta", self.rope_theta())?;
         if self.num_heads == 0
             || !self.hidden_size.is_multiple_of(self.num_heads)
             || !(self.hidden_size / self.num_heads).is_multiple_of(4)
@@ -568,6 +634,77 @@ impl AdapterConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The committed tiny fixture's config with the value at JSON `pointer` replaced.
+    fn tiny_with(pointer: &str, value: serde_json::Value) -> Result<Config> {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny/config.json");
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        *v.pointer_mut(pointer).unwrap() = value;
+        Config::from_json(&v.to_string())
+    }
+
+    #[test]
+    fn regression_sizes_that_divide_by_zero_or_overflow_are_refused_at_load() {
+        use serde_json::json;
+        assert!(tiny_with("/vision_config/patch_size", json!(16)).is_ok());
+        let big = usize::MAX / 2 + 1;
+        for (pointer, value, says) in [
+            ("/vision_config/patch_size", json!(0), "patch_size 0"),
+            (
+                "/vision_config/spatial_merge_size",
+                json!(0),
+                "spatial_merge_size 0",
+            ),
+            (
+                "/vision_config/temporal_patch_size",
+                json!(0),
+                "temporal_patch_size 0",
+            ),
+            ("/vision_config/in_channels", json!(4), "in_channels 4"),
+            (
+                "/vision_config/intermediate_size",
+                json!(0),
+                "intermediate_size 0",
+            ),
+            (
+                "/vision_config/rope_parameters/rope_theta",
+                json!(0.0),
+                "rope_theta 0",
+            ),
+            (
+                "/text_config/intermediate_size",
+                json!(0),
+                "intermediate_size 0",
+            ),
+            ("/text_config/vocab_size", json!(0), "vocab_size 0"),
+            ("/text_config/rms_norm_eps", json!(0.0), "rms_norm_eps 0"),
+            (
+                "/text_config/rope_parameters/rope_theta",
+                json!(-1.0),
+                "rope_theta -1",
+            ),
+            (
+                "/text_config/rope_parameters/rope_theta",
+                json!(1e300),
+                "rope_theta",
+            ),
+            (
+                "/text_config/max_position_embeddings",
+                json!(0),
+                "max_position_embeddings 0",
+            ),
+            // A sum that overflowed wrapped past the check in release builds.
+            (
+                "/text_config/rope_parameters/mrope_section",
+                json!([big, big, 16]),
+                "mrope_section",
+            ),
+        ] {
+            let e = tiny_with(pointer, value).unwrap_err().to_string();
+            assert!(e.contains(says), "{pointer}: {e}");
+        }
+    }
 
     #[test]
     fn rslora_scale_divides_by_sqrt_r() {

@@ -158,19 +158,32 @@ impl ImageProcessor {
         grid_thw.iter().product::<usize>() / (self.merge * self.merge)
     }
 
-    /// Resizes, rescales, normalizes and patchifies one image.
-    pub fn process(&self, image: &RgbImage, index: usize) -> Result<ProcessedImage> {
-        let (width, height) = image.dimensions();
-        let bad = |message: String| Error::Image { index, message };
+    /// The (height, width) the vision tower sees of a `width`×`height` image:
+    /// [`ImageProcessor::smart_resize`]'s, or the image's own with `do_resize` off, which
+    /// must then be a multiple of the patch factor.
+    pub fn processed_size(
+        &self,
+        height: u32,
+        width: u32,
+    ) -> std::result::Result<(u32, u32), String> {
         let (rh, rw) = if self.do_resize {
-            self.smart_resize(height, width).map_err(bad)?
+            self.smart_resize(height, width)?
         } else {
             (height, width)
         };
         let f = self.factor() as u32;
         if rh % f != 0 || rw % f != 0 {
-            return Err(bad(format!("{rw}x{rh} is not a multiple of {f}")));
+            return Err(format!("{rw}x{rh} is not a multiple of {f}"));
         }
+        Ok((rh, rw))
+    }
+
+    /// Resizes, rescales, normalizes and patchifies one image.
+    pub fn process(&self, image: &RgbImage, index: usize) -> Result<ProcessedImage> {
+        let (width, height) = image.dimensions();
+        let (rh, rw) = self
+            .processed_size(height, width)
+            .map_err(|message| Error::Image { index, message })?;
         let resized;
         let img = if (rw, rh) == (width, height) {
             image
@@ -493,6 +506,9 @@ fn tojson(
     Ok(Value::from_safe_string(out))
 }
 
+/// Most instructions one rendering of a chat template may run (minijinja's fuel).
+pub const TEMPLATE_FUEL: u64 = 2_000_000;
+
 impl ChatTemplate {
     /// Compiles a template source.
     pub fn new(source: impl Into<String>) -> Result<Self> {
@@ -503,6 +519,10 @@ impl ChatTemplate {
             .build()
             .map_err(|e| Error::Template(e.to_string()))?;
         env.set_syntax(syntax);
+        // A checkpoint's template is untrusted code run on every request: two nested
+        // `range(100000)` loops were 10^10 steps. Qwen3-VL's own renders a 13-image
+        // EgoActing prompt in a few thousand.
+        env.set_fuel(Some(TEMPLATE_FUEL));
         env.set_unknown_method_callback(minijinja_contrib::pycompat::unknown_method_callback);
         env.add_function("raise_exception", raise_exception);
         env.add_filter("tojson", tojson);
@@ -614,6 +634,29 @@ mod tests {
     }
 
     #[test]
+    fn regression_without_do_resize_the_processed_size_is_the_images_own() {
+        // The pixel limit was checked on smart_resize's size, then the image was patchified
+        // as it was: a 6304x6304 image went through the tower as 155k patches.
+        let cfg = Config::from_json(include_str!("../tests/data/tiny/config.json")).unwrap();
+        let pp: PreprocessorConfig = serde_json::from_value(serde_json::json!({
+            "size": {"shortest_edge": 65536, "longest_edge": 1_048_576},
+            "do_resize": false
+        }))
+        .unwrap();
+        let p = ImageProcessor::new(&pp, &cfg.vision_config).unwrap();
+        assert_eq!(p.processed_size(6304, 6304).unwrap(), (6304, 6304));
+        assert!(p.smart_resize(6304, 6304).unwrap().0 < 6304);
+        let e = p.processed_size(480, 641).unwrap_err();
+        assert!(e.contains("641x480 is not a multiple of 32"), "{e}");
+        assert_eq!(
+            processor(65536, 1_048_576)
+                .processed_size(480, 641)
+                .unwrap(),
+            (480, 640)
+        );
+    }
+
+    #[test]
     fn top_level_pixel_limits_win_over_size_as_in_transformers() {
         let cfg = Config::from_json(include_str!("../tests/data/tiny/config.json")).unwrap();
         let with = |extra: serde_json::Value| {
@@ -659,6 +702,39 @@ mod tests {
             .render(&serde_json::json!([{"a": [1, "é\n<"], "b": null}]), false)
             .unwrap();
         assert_eq!(out, r#"{"a": [1, "é\n<"], "b": null}"#);
+    }
+
+    #[test]
+    fn regression_a_template_runs_on_bounded_fuel() {
+        // Two nested range(100000) loops ran 10^10 steps on every request.
+        let t = ChatTemplate::new(
+            "{% for i in range(100000) %}{% for j in range(100000) %}{% endfor %}{% endfor %}",
+        )
+        .unwrap();
+        let start = std::time::Instant::now();
+        let e = t
+            .render(&serde_json::json!([]), false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fuel"), "{e}");
+        assert!(start.elapsed().as_secs() < 30, "{:?}", start.elapsed());
+        // Qwen3-VL's own template has room to spare: 50 turns of 13 images each.
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tiny");
+        let real = ChatTemplate::from_dir(std::path::Path::new(dir)).unwrap();
+        let mut content: Vec<serde_json::Value> = (0..13)
+            .map(|_| serde_json::json!({"type": "image"}))
+            .collect();
+        content.push(serde_json::json!({"type": "text", "text": "Walk to the door"}));
+        let turns: Vec<serde_json::Value> = (0..50)
+            .flat_map(|_| {
+                [
+                    serde_json::json!({"role": "user", "content": content.clone()}),
+                    serde_json::json!({"role": "assistant", "content": "Turn left 30.0 degrees"}),
+                ]
+            })
+            .collect();
+        let out = real.render(&serde_json::Value::Array(turns), true).unwrap();
+        assert_eq!(out.matches("<|image_pad|>").count(), 650);
     }
 
     #[test]

@@ -76,13 +76,14 @@ fn over(limit: Limit, what: String, value: u64, max: u64) -> Error {
 
 impl Engine {
     /// The limits [`Engine::prepare`] applies: the model's positions
-    /// (`max_position_embeddings`, when the config states it), nothing else.
+    /// (`max_position_embeddings`, and at most 2^20 when the config does not say),
+    /// nothing else.
     pub fn model_limits(&self) -> PromptLimits {
         PromptLimits::unbounded(
             self.cfg
                 .text_config
                 .max_position_embeddings
-                .unwrap_or(usize::MAX),
+                .unwrap_or(crate::config::MAX_POSITIONS),
         )
     }
 
@@ -152,9 +153,10 @@ impl Engine {
         let mut image_tokens = 0usize;
         for (i, img) in images.iter().enumerate() {
             let (width, height) = img.dimensions();
+            // What the tower will see: with `do_resize` off, the image as it is.
             let (h, w) = self
                 .processor
-                .smart_resize(height, width)
+                .processed_size(height, width)
                 .map_err(|message| Error::Image { index: i, message })?;
             let pixels = u64::from(h) * u64::from(w);
             if pixels > limits.max_image_pixels {
