@@ -58,7 +58,9 @@ pub use self::oracle::{Oracle, OracleConfig};
 pub use self::policies::PolicySpec;
 pub use self::render::{Camera, Renderer, render_pose, save_png};
 pub use self::rollout::{Rollout, rollout_oracle};
-pub use self::scan::{FLOOR_TOLERANCE, MAX_SLOPE_DEG, STEP_HEIGHT, Scan, SceneScan, SharedScan};
+pub use self::scan::{
+    FLOOR_TOLERANCE, MAX_LEVEL_M, MAX_SLOPE_DEG, STEP_HEIGHT, Scan, SceneScan, SharedScan,
+};
 pub use self::scene::{
     Bed, BoxItem, Chair, Door, Floor, Garment, Gender, Lamp, MAX_FLOOR_SIDE, MAX_FLOOR_TILES,
     MAX_SCENE_BYTES, MAX_SCENE_ITEMS, Object, Opening, Panel, Person, Posture, Region,
@@ -69,9 +71,9 @@ pub use self::suites::{episodes, generate_episode};
 pub use self::task::{Episode, EventRule, PersonRule, SuccessRule, Suite, Verdict};
 pub use self::texture::{MAX_TEXTURE_SIDE, NO_TEXTURE, Paint, Texture, Wrap, srgb_encode};
 pub use self::vlnce::{
-    MAX_START_SHIFT, MAX_VLNCE_BYTES, MAX_VLNCE_EPISODES, VlnceEpisode, VlnceGoal, VlnceInfo,
-    VlnceInstruction, VlnceScenes, habitat_rotation, habitat_to_world, habitat_yaw, read_vlnce,
-    vlnce_json, world_to_habitat, write_vlnce,
+    MAX_GOAL_RADIUS_M, MAX_START_SHIFT, MAX_VLNCE_BYTES, MAX_VLNCE_EPISODES, VlnceEpisode,
+    VlnceGoal, VlnceInfo, VlnceInstruction, VlnceScenes, habitat_rotation, habitat_to_world,
+    habitat_yaw, read_vlnce, vlnce_json, world_to_habitat, write_vlnce,
 };
 pub use self::world::{Collision, MAX_SEGMENT_S, StepOutcome, World, WorldOptions};
 pub use ego_rng::Rng;

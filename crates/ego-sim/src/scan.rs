@@ -111,6 +111,9 @@ impl std::fmt::Debug for Scan {
     }
 }
 
+/// Highest (and lowest) storey floor a scan may be cut at, metres.
+pub const MAX_LEVEL_M: f64 = 10_000.0;
+
 impl Scan {
     /// A scan of `mesh` (z-up, metres) for the storey whose floor is at
     /// height `level`, for a body like `body`. Fails when the footprint is
@@ -120,8 +123,11 @@ impl Scan {
             origin: name.to_string(),
             message,
         };
-        if !level.is_finite() {
-            return Err(fail(format!("level {level} is not a finite height")));
+        // Past f32's range the shift below was infinite and every vertex -inf.
+        if !(level.is_finite() && level.abs() <= MAX_LEVEL_M) {
+            return Err(fail(format!(
+                "level {level} is not a height within {MAX_LEVEL_M} m"
+            )));
         }
         let shift = level as f32;
         let tris: Vec<Tri> = mesh

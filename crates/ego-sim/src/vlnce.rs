@@ -198,11 +198,21 @@ fn check(e: &VlnceEpisode) -> std::result::Result<(), String> {
     if !finite(&e.start_position) || !finite(&e.start_rotation) {
         return Err("start_position and start_rotation must be finite".into());
     }
+    // A zero quaternion has no heading: it silently meant facing +y.
+    if e.start_rotation.iter().map(|q| q * q).sum::<f64>() < 1e-12 {
+        return Err("start_rotation is the zero quaternion".into());
+    }
     let Some(g) = e.goals.first() else {
         return Err("goals: needs at least one".into());
     };
-    if !finite(&g.position) || g.radius.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
-        return Err("goals[0]: position must be finite, radius > 0".into());
+    // A radius of 1e308 made every end a success.
+    if !finite(&g.position)
+        || g.radius
+            .is_some_and(|r| !(r.is_finite() && r > 0.0 && r <= MAX_GOAL_RADIUS_M))
+    {
+        return Err(format!(
+            "goals[0]: position must be finite, radius in (0, {MAX_GOAL_RADIUS_M}] m"
+        ));
     }
     if e.reference_path.iter().any(|p| !finite(p)) {
         return Err("reference_path: points must be finite".into());
@@ -223,6 +233,9 @@ fn check(e: &VlnceEpisode) -> std::result::Result<(), String> {
     Ok(())
 }
 
+/// Largest goal radius an episode may give, metres (R2R's success radius is 3 m).
+pub const MAX_GOAL_RADIUS_M: f64 = 100.0;
+
 /// Scans of the scenes folder, loaded once per scene and storey.
 #[derive(Debug)]
 pub struct VlnceScenes {
@@ -241,12 +254,25 @@ impl VlnceScenes {
         }
     }
 
+    /// Scans loaded so far (one per scene and storey).
+    pub fn scans_loaded(&self) -> usize {
+        self.cache.len()
+    }
+
     /// The simulator episode of `e` (`index`: its place in the run's order).
     pub fn episode(&mut self, e: &VlnceEpisode, index: usize) -> Result<Episode> {
         let start = habitat_to_world(e.start_position);
         let level = start[2];
-        // Storeys are told apart at 5 cm.
-        let key = (e.scene_id.clone(), (level * 20.0).round() as i64);
+        // Storeys are told apart at 5 cm; the scene by its path's components, so
+        // `s//x.glb` and `./s/x.glb` are the scan of `s/x.glb`, not another load of it.
+        let name: PathBuf = Path::new(&e.scene_id)
+            .components()
+            .filter(|c| matches!(c, Component::Normal(_)))
+            .collect();
+        let key = (
+            name.to_string_lossy().into_owned(),
+            (level * 20.0).round() as i64,
+        );
         let scan = if let Some(s) = self.cache.get(&key) {
             Arc::clone(s)
         } else {
@@ -433,6 +459,31 @@ pub fn write_vlnce(path: &Path, episodes: &[serde_json::Value]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn regression_a_zero_rotation_or_a_huge_radius_is_refused() {
+        let e = crate::generate_episode(crate::Suite::Vln, 4, 0).unwrap();
+        let good = vlnce_json(&e, "s.glb", 1.0);
+        let parse =
+            |v: &serde_json::Value| -> VlnceEpisode { serde_json::from_value(v.clone()).unwrap() };
+        assert!(check(&parse(&good)).is_ok());
+        let mut v = good.clone();
+        v["start_rotation"] = serde_json::json!([0.0, 0.0, 0.0, 0.0]);
+        assert!(check(&parse(&v)).unwrap_err().contains("zero quaternion"));
+        for r in [1e308, 100.5, 0.0] {
+            let mut v = good.clone();
+            v["goals"][0]["radius"] = serde_json::json!(r);
+            assert!(
+                check(&parse(&v))
+                    .unwrap_err()
+                    .contains("radius in (0, 100] m"),
+                "{r}"
+            );
+        }
+        let mut v = good.clone();
+        v["goals"][0]["radius"] = serde_json::json!(100.0);
+        assert!(check(&parse(&v)).is_ok());
+    }
 
     #[test]
     fn rotations_and_headings_round_trip_and_identity_looks_along_plus_y() {

@@ -127,6 +127,18 @@ fn a_vlnce_start_just_inside_the_derived_obstacles_moves_onto_free_floor_and_a_l
     let mut scenes = ego_sim::VlnceScenes::new(dir.path());
     let plain = scenes.episode(&parse(&json), 0).unwrap();
     assert!(!plain.meta.contains_key("start_shift_m"));
+    // One scan for every spelling of one scene's path (each was loaded again, and kept).
+    for spelling in ["./s.glb", ".//s.glb", "s.glb"] {
+        let mut v = json.clone();
+        v["scene_id"] = serde_json::json!(spelling);
+        scenes.episode(&parse(&v), 0).unwrap();
+    }
+    assert_eq!(scenes.scans_loaded(), 1);
+    // A storey past f32's range moved every vertex to -inf; now it is refused by name.
+    let mut high = json.clone();
+    high["start_position"][1] = serde_json::json!(1e39);
+    let err = scenes.episode(&parse(&high), 0).unwrap_err().to_string();
+    assert!(err.contains("is not a height within 10000 m"), "{err}");
     // Walk the start towards -x until the body no longer fits there.
     let mut blocked = None;
     for k in 1..400 {

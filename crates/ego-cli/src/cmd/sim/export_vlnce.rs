@@ -29,9 +29,10 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
+        let most = ego_sim::MAX_GOAL_RADIUS_M;
         anyhow::ensure!(
-            self.radius.is_finite() && self.radius > 0.0 && self.radius <= 100.0,
-            "--radius {} must be in (0, 100] m",
+            self.radius.is_finite() && self.radius > 0.0 && self.radius <= most,
+            "--radius {} must be in (0, {most}] m",
             self.radius
         );
         let scenes = self.out.join("scenes");
