@@ -185,6 +185,46 @@ fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
 }
 
 #[test]
+fn regression_a_reopen_that_fails_midway_leaves_no_session_behind() {
+    // The half-filled session stayed the client's: the next step's X-Frame-Index
+    // matched what it held, and it decided on a context missing frames.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    let first = Server::start_on(&addr, &[]);
+    let mut session = SessionPolicy::new(config(&first)).unwrap();
+    session.begin_episode(1);
+    let mut http = HttpPolicy::new(config(&first)).unwrap();
+    let mut memory = EpisodeMemory::new(INSTRUCTION);
+    for k in 0..8 {
+        step_both(k, &mut memory, &mut http, &mut session);
+    }
+    drop(first);
+    // Room for 4 frames of one session, and for one session.
+    let second = Server::start_on(&addr, &["--max-session-frames", "4", "--max-sessions", "1"]);
+    for k in 8..10 {
+        let step = FrameStep {
+            instruction: INSTRUCTION.into(),
+            index: k,
+            t: k as f64 * 1.5,
+            image: CameraImage::Pixels(Arc::new(pixels(k))),
+            executed: Some(String::new()),
+        };
+        let e = session.decide_frame(&step).unwrap_err().to_string();
+        // Each time the 5th frame is refused; never "sessions are open" (a leaked one).
+        assert!(
+            e.contains("413") && !e.contains("max-sessions"),
+            "step {k}: {e}"
+        );
+        assert_eq!(session.session_id(), None, "step {k}");
+    }
+    drop(second);
+}
+
+#[test]
 fn act_decides_one_sample_through_a_session_and_closes_it() {
     // One session at most: a second `act` finds room only if the first closed its own.
     let server = Server::start(&["--max-sessions", "1"]);

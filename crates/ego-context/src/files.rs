@@ -17,13 +17,14 @@ pub(crate) const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
 pub(crate) const MAX_TEXT_FILE_BYTES: u64 = 64 << 20;
 
 /// The bytes of the regular file at `path`, if there are at most `limit`: a sample
-/// naming `/dev/zero` or a FIFO would otherwise be read for ever.
+/// naming `/dev/zero` would otherwise be read for ever, and opening a FIFO waits for
+/// a writer (so the kind is checked before the file is opened).
 pub(crate) fn read_at_most(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
     use std::io::{Error, ErrorKind, Read};
-    let file = std::fs::File::open(path)?;
-    if !file.metadata()?.is_file() {
+    if !std::fs::metadata(path)?.is_file() {
         return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
     }
+    let file = std::fs::File::open(path)?;
     let mut bytes = Vec::new();
     file.take(limit + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > limit {

@@ -423,6 +423,16 @@ mod tests {
             .unwrap();
         let e = crate::files::read_at_most(&big, crate::files::MAX_IMAGE_FILE_BYTES).unwrap_err();
         assert!(e.to_string().contains("larger than"), "{e}");
+        // A FIFO without a writer: opening it would wait for ever.
+        #[cfg(unix)]
+        {
+            let fifo = dir.path().join("fifo.png");
+            let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+            if made.is_ok_and(|s| s.success()) {
+                let e = crate::files::read_at_most(&fifo, 1 << 20).unwrap_err();
+                assert_eq!(e.to_string(), "not a regular file");
+            }
+        }
     }
 
     #[test]

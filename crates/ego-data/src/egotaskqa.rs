@@ -181,11 +181,7 @@ fn units(config: &EgoTaskQaConfig) -> Result<Vec<(String, Unit)>> {
     let mut out = Vec::new();
     for (video, people) in all {
         // A folder under the poses and the videos: one plain name.
-        let mut parts = Path::new(&video).components();
-        let one_name = match (parts.next(), parts.next()) {
-            (Some(std::path::Component::Normal(_)), None) => Ok(()),
-            _ => Err(format!("{video:?} is not one plain folder name")),
-        };
+        let one_name = crate::files::one_name(&video);
         if let Err(why) = one_name {
             let line = locate(&text, &[&format!("\"{video}\"")]);
             return Err(Error::line(&config.intervals, line, format!("video {why}")));

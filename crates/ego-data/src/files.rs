@@ -13,6 +13,15 @@ pub(crate) fn inside(root: &Path, name: &str) -> std::result::Result<PathBuf, St
     Ok(root.join(name))
 }
 
+/// Whether `name` is one plain file or folder name (no separator, `.` or `..`).
+pub(crate) fn one_name(name: &str) -> std::result::Result<(), String> {
+    let mut parts = Path::new(name).components();
+    match (parts.next(), parts.next()) {
+        (Some(std::path::Component::Normal(_)), None) => Ok(()),
+        _ => Err(format!("{name:?} is not one plain folder name")),
+    }
+}
+
 /// Whether `name` is a relative path that stays in its folder: not empty, and only
 /// plain names and `.` as components. `Err` says why not.
 pub(crate) fn relative_inside(name: &str) -> std::result::Result<(), String> {

@@ -263,8 +263,7 @@ fn summary_table(h: &mut String, report: &Report) {
             h,
             "<td>{:.3}</td><td>{}</td><td>{:.2}</td><td>{:.1}</td></tr>",
             m.nla_f1,
-            m.view_similarity
-                .map_or("n/a".into(), |v| format!("{v:.3}")),
+            crate::report::or_na(m.view_similarity, 3),
             m.collisions_per_episode,
             m.steps
         );

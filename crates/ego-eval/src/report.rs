@@ -18,6 +18,11 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
+
+/// A metric with `digits` decimals, or `n/a` when no episode has a value for it.
+pub(crate) fn or_na(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "n/a".into(), |v| format!("{v:.digits$}"))
+}
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -173,9 +178,6 @@ impl Report {
         let _ = writeln!(md, "- Distance to goal: {}.", self.geodesic);
         let _ = writeln!(md, "- View similarity: {}.\n", self.view_similarity);
         let pct = |v: f64| format!("{:.1}", v * 100.0);
-        // A metric no episode has a value for.
-        let or_na =
-            |v: Option<f64>, digits: usize| v.map_or("n/a".into(), |v| format!("{v:.digits$}"));
         let _ = writeln!(md, "## Summary (mean of runs)\n");
         let _ = writeln!(
             md,

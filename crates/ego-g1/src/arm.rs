@@ -12,8 +12,8 @@ pub trait ArmHand: Send {
     /// Joint positions per state key, in the data config's order.
     fn state(&mut self) -> Result<Vec<Vec<f64>>>;
     /// Executes one chunk (16 rows per key) and returns when it is done. Once `stop` is
-    /// raised it returns an error within a row's time at most (10 ms on the G1), the arms
-    /// holding where they are; the caller then [`ArmHand::finish`]es.
+    /// raised it returns an error, the arms holding where they are (the G1's driver reads
+    /// the stop every 10 ms, engaging too); the caller then [`ArmHand::finish`]es.
     fn execute(&mut self, chunk: &ActionChunk, stop: Option<&StopHandle>) -> Result<()>;
     /// Ends a manipulation: hands the arms back (the G1's walking controller).
     fn finish(&mut self) -> Result<()> {

@@ -36,9 +36,6 @@ use crate::joints::{
 };
 use ego_runtime::{Clock, StopHandle};
 
-/// How often a playing chunk reads its stop handle, seconds.
-const STOP_POLL_S: f64 = 0.01;
-
 /// How the arm driver moves the arms and hands.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmConfig {
@@ -460,8 +457,8 @@ impl G1ArmHand {
         }
     }
 
-    /// Holds the measured pose and ramps the weight to 1.
-    fn engage(&mut self) -> Result<()> {
+    /// Holds the measured pose and ramps the weight to 1 (ended by `stop`, holding).
+    fn engage(&mut self, stop: Option<&StopHandle>) -> Result<()> {
         {
             let mut s = lock(&self.shared);
             if s.fault.is_some() && s.weight == 0.0 {
@@ -478,25 +475,34 @@ impl G1ArmHand {
                 s.weight_target = 1.0;
             }
         }
-        self.wait_weight(1.0, self.config.engage_s)
+        self.wait_weight(1.0, self.config.engage_s, stop)
     }
 
-    /// Once `stop` is raised, `done` of `rows` rows in: the arms hold what was last sent
-    /// (the rate-limited command stops short of the row's target) and the error says so.
+    /// Once `stop` is raised, `done` of `rows` rows in: see [`G1ArmHand::hold_if_stopped`].
     fn check_stop(&self, stop: Option<&StopHandle>, done: usize, rows: usize) -> Result<()> {
+        self.hold_if_stopped(stop, || format!("{done} of {rows} rows into the chunk"))
+    }
+
+    /// Once `stop` is raised: the arms hold what was last sent (the rate-limited command
+    /// stops short of its target) and the error says where (`at`) and why.
+    fn hold_if_stopped(
+        &self,
+        stop: Option<&StopHandle>,
+        at: impl FnOnce() -> String,
+    ) -> Result<()> {
         let Some(cause) = stop.and_then(StopHandle::cause) else {
             return Ok(());
         };
         let mut s = lock(&self.shared);
         s.target = s.command.clone();
-        Err(arm_err(format!(
-            "stopped {done} of {rows} rows into the chunk: {cause}"
-        )))
+        Err(arm_err(format!("stopped {}: {cause}", at())))
     }
 
-    fn wait_weight(&self, want: f64, ramp_s: f64) -> Result<()> {
+    fn wait_weight(&self, want: f64, ramp_s: f64, stop: Option<&StopHandle>) -> Result<()> {
         let deadline = self.clock.now() + ramp_s * 2.0 + 1.0;
         loop {
+            // An engagement takes a second: a stop raised meanwhile ends it at once.
+            self.hold_if_stopped(stop, || "while engaging the arms".into())?;
             self.fault()?;
             if (self.weight() - want).abs() < 1e-9 {
                 return Ok(());
@@ -563,21 +569,19 @@ impl ArmHand for G1ArmHand {
         let rows = chunk_targets(chunk, self.config.steps_per_chunk)?;
         let n = rows.len();
         self.check_stop(stop, 0, n)?;
-        self.engage()?;
+        self.engage(stop)?;
         let period = 1.0 / self.config.action_hz;
         for (done, t) in rows.into_iter().enumerate() {
             self.check_stop(stop, done, n)?;
             self.fault()?;
             lock(&self.shared).target = t;
             // A row lasts 1/action_hz (up to a second): the stop is read every 10 ms.
-            let until = self.clock.now() + period;
-            loop {
-                let left = until - self.clock.now();
-                if left <= 0.0 {
-                    break;
+            match stop {
+                Some(s) => {
+                    s.sleep_unless_raised(self.clock.as_ref(), period);
+                    self.check_stop(stop, done + 1, n)?;
                 }
-                self.check_stop(stop, done + 1, n)?;
-                self.clock.sleep(left.min(STOP_POLL_S));
+                None => self.clock.sleep(period),
             }
         }
         self.fault()

@@ -13,9 +13,6 @@ use crate::rpc::{Rpc, call_ok};
 use crate::speech::Speaker;
 use ego_runtime::Clock;
 
-/// How often a preset's wait reads the stop handle, seconds.
-const STOP_POLL_S: f64 = 0.01;
-
 /// Longest utterance the robot speaks, characters: about 40 s at espeak-ng's 160 words
 /// a minute (an EgoActing question or greeting is a sentence).
 pub const MAX_UTTERANCE_CHARS: usize = 600;
@@ -62,21 +59,6 @@ impl G1Skills {
             timeout_s,
             arming,
             stop,
-        }
-    }
-
-    /// Waits `seconds`, or until the stop is raised: then its cause.
-    fn wait_unless_stopped(&self, seconds: f64) -> Option<String> {
-        let until = self.clock.now() + seconds;
-        loop {
-            if let Some(cause) = self.stop.cause() {
-                return Some(cause.to_string());
-            }
-            let left = until - self.clock.now();
-            if left <= 0.0 {
-                return None;
-            }
-            self.clock.sleep(left.min(STOP_POLL_S));
         }
     }
 
@@ -146,8 +128,11 @@ impl Skills for G1Skills {
                 return Ok(SkillOutcome::failed(format!("preset `{preset}`: {e}")));
             }
             moved_arm |= step.service == "arm";
-            if let Some(cause) = self.wait_unless_stopped(step.wait_s) {
-                return Ok(self.stopped(preset, sent + 1, moved_arm, &cause));
+            if let Some(cause) = self
+                .stop
+                .sleep_unless_raised(self.clock.as_ref(), step.wait_s)
+            {
+                return Ok(self.stopped(preset, sent + 1, moved_arm, &cause.to_string()));
             }
         }
         Ok(SkillOutcome::ok(format!(

@@ -159,6 +159,8 @@ impl SessionPolicy {
         let history_image = HistoryImage::from_answer(&v);
         if self.kept.iter().flatten().any(|k| k.history_only) && history_image != self.history_image
         {
+            // Not left open: every later step would open another one.
+            self.delete(&id);
             return Err(self.bad(
                 &text,
                 &format!(
@@ -246,28 +248,56 @@ impl SessionPolicy {
             .cloned()
             .collect();
         for frame in &before {
-            self.post_frame(&id, "frames", frame, deadline)?;
+            if let Err(e) = self.post_frame(&id, "frames", frame, deadline) {
+                // A session holding some of the frames would decide on another context at
+                // the next step: it is dropped, and the next step reopens from the start.
+                self.session = None;
+                self.delete(&id);
+                return Err(e);
+            }
         }
         Ok(id)
     }
 
+    /// Ends session `id` on the server, best effort: one not ended expires by itself.
+    fn delete(&mut self, id: &str) {
+        let url = format!("{}/{id}", self.sessions_url);
+        let req = Request {
+            method: Method::Delete,
+            url: &url,
+            content_type: "",
+            headers: &[],
+            body: &[],
+        };
+        if let Err(e) = self
+            .transport
+            .send(&req, Instant::now() + Duration::from_secs(2))
+        {
+            tracing::debug!("cannot close session {id}: {e}");
+        }
+    }
+
     /// The frame that has just left the recent window (no later sample shows it at the
-    /// recent resolution) and how to make its history image, if it is still whole.
-    fn leaving_window(&self) -> Option<(usize, Arc<[u8]>, ego_context::ImageOptions)> {
+    /// recent resolution), if it is still whole, and the server's history image.
+    fn leaving_window(&self) -> Option<(usize, Arc<[u8]>, HistoryImage)> {
         let h = self.history_image?;
         let i = self.kept.len().checked_sub(ego_context::RECENT_LEN + 1)?;
         let frame = self.kept[i].as_ref().filter(|k| !k.history_only)?;
-        let options = ego_context::ImageOptions {
-            history_height: h.height,
-            jpeg_quality: h.jpeg_quality,
-            ..ego_context::ImageOptions::default()
-        };
-        Some((i, Arc::clone(&frame.body), options))
+        Some((i, Arc::clone(&frame.body), h))
     }
 
-    /// Keeps only the history image of frame `i`, as the server does. A frame that
-    /// cannot be made one stays whole: reopening then sends it as it came.
-    fn keep_history(&mut self, i: usize, made: ego_context::Result<ego_context::EncodedImage>) {
+    /// Keeps only the history image of frame `i`, as the server does, if it was `made`
+    /// as the session's server makes one now (a reopen may have reached another). A
+    /// frame that cannot be made one stays whole: reopening then sends it as it came.
+    fn keep_history(
+        &mut self,
+        i: usize,
+        made_for: HistoryImage,
+        made: ego_context::Result<ego_context::EncodedImage>,
+    ) {
+        if self.history_image != Some(made_for) {
+            return;
+        }
         let Some(frame) = self.kept.get_mut(i).and_then(Option::as_mut) else {
             return;
         };
@@ -350,21 +380,7 @@ impl SessionPolicy {
 
     fn close(&mut self) {
         if let Some(id) = self.session.take() {
-            let url = format!("{}/{id}", self.sessions_url);
-            let req = Request {
-                method: Method::Delete,
-                url: &url,
-                content_type: "",
-                headers: &[],
-                body: &[],
-            };
-            // Best effort: an unclosed session expires on the server by itself.
-            if let Err(e) = self
-                .transport
-                .send(&req, Instant::now() + Duration::from_secs(2))
-            {
-                tracing::debug!("cannot close session {id}: {e}");
-            }
+            self.delete(&id);
         }
         self.kept.clear();
         self.history_image = None;
@@ -484,18 +500,21 @@ impl Policy for SessionPolicy {
         // The history image (about 10 ms for a 1080p JPEG) is made while the server
         // thinks; until then a reopen sends the frame whole, which gives the same.
         let (sent_step, made) = std::thread::scope(|scope| {
-            let job = leaving.map(|(i, body, options)| {
-                (
-                    i,
-                    scope.spawn(move || ego_context::history_image(&body, &options)),
-                )
+            let job = leaving.map(|(i, body, h)| {
+                let options = ego_context::ImageOptions {
+                    history_height: h.height,
+                    jpeg_quality: h.jpeg_quality,
+                    ..ego_context::ImageOptions::default()
+                };
+                let job = scope.spawn(move || ego_context::history_image(&body, &options));
+                (i, h, job)
             });
             let sent_step = self.send_step(step, &frame, deadline);
-            (sent_step, job.map(|(i, job)| (i, job.join())))
+            (sent_step, job.map(|(i, h, job)| (i, h, job.join())))
         });
         match made {
-            Some((i, Ok(made))) => self.keep_history(i, made),
-            Some((i, Err(_))) => tracing::warn!("making frame {i}'s history image panicked"),
+            Some((i, h, Ok(made))) => self.keep_history(i, h, made),
+            Some((i, _, Err(_))) => tracing::warn!("making frame {i}'s history image panicked"),
             None => {}
         }
         let (text, attempts) = sent_step?;

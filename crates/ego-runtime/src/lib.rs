@@ -38,6 +38,6 @@ pub use self::planner::{MotionMode, PlanStep, Planner, PlannerConfig, Speeds};
 pub use self::pose::{Pose, wrap_angle};
 pub use self::safety::{Ramp, SafetyLimits, profile};
 pub use self::segment::Segment;
-pub use self::stop::{StopCause, StopHandle};
+pub use self::stop::{STOP_POLL_S, StopCause, StopHandle};
 pub use self::traits::{Body, Camera, CommandOutcome, Frame, Odometry, SkillOutcome, Skills};
 pub use self::watchdog::Watchdog;

@@ -2,6 +2,11 @@
 //! another thread.
 
 use std::fmt;
+
+use crate::clock::Clock;
+
+/// How often [`StopHandle::sleep_unless_raised`] reads the flag, seconds.
+pub const STOP_POLL_S: f64 = 0.01;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
@@ -118,6 +123,24 @@ impl StopHandle {
         self.take();
     }
 
+    /// Waits `seconds` on `clock`, reading the flag every [`STOP_POLL_S`]: `None` when
+    /// the time is up, the cause as soon as the flag is raised (at once if it already
+    /// is). For a driver's waits that must end with a stop: a preset's hold, a row of
+    /// an action chunk.
+    pub fn sleep_unless_raised(&self, clock: &dyn Clock, seconds: f64) -> Option<StopCause> {
+        let until = clock.now() + seconds;
+        loop {
+            if let Some(cause) = self.cause() {
+                return Some(cause);
+            }
+            let left = until - clock.now();
+            if left.is_nan() || left <= 0.0 {
+                return None;
+            }
+            clock.sleep(left.min(STOP_POLL_S));
+        }
+    }
+
     /// Lowers the flag and returns why it was raised, in one step: a raise that comes
     /// while this runs is either taken here or stays raised, never lost.
     pub fn take(&self) -> Option<StopCause> {
@@ -133,6 +156,36 @@ impl StopHandle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sleep_ends_at_its_time_or_within_a_poll_of_a_raise() {
+        let clock = crate::ManualClock::new();
+        let h = StopHandle::new();
+        assert_eq!(h.sleep_unless_raised(&clock, 0.5), None);
+        assert!((clock.now() - 0.5).abs() < 1e-9);
+        assert_eq!(h.sleep_unless_raised(&clock, f64::NAN), None);
+        h.raise(StopCause::Requested("operator".into()));
+        let before = clock.now();
+        assert!(h.sleep_unless_raised(&clock, 10.0).is_some());
+        assert!(
+            (clock.now() - before).abs() < 1e-12,
+            "raised: no wait at all"
+        );
+        // Raised while sleeping, on a real clock: seen within a poll or two.
+        let h = StopHandle::new();
+        let raiser = {
+            let h = h.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                h.raise(StopCause::Requested("operator".into()));
+            })
+        };
+        let clock = crate::SystemClock::new();
+        let t = std::time::Instant::now();
+        assert!(h.sleep_unless_raised(&clock, 30.0).is_some());
+        raiser.join().unwrap();
+        assert!(t.elapsed().as_secs_f64() < 5.0, "{:?}", t.elapsed());
+    }
 
     #[test]
     fn take_lowers_the_flag_and_hands_over_the_first_cause() {
