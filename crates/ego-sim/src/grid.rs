@@ -24,7 +24,15 @@ pub struct NavGrid {
     stand: Vec<f32>,
     crouch: Vec<f32>,
     radius: f64,
+    /// Each cell's connected region of the navigable floor under
+    /// [`PathOptions::GEODESIC`] (the most permissive options), [`NO_REGION`] for a
+    /// blocked cell: two cells of different regions have no path under any options, so
+    /// a search for an unreachable goal ends at once instead of filling the grid.
+    regions: Vec<u32>,
 }
+
+/// The region of a blocked cell.
+const NO_REGION: u32 = u32::MAX;
 
 /// How a path may use the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,14 +101,48 @@ impl NavGrid {
                 crouch[j * nx + i] = obstacles.clearance(x, y, tc).0 as f32;
             }
         }
-        NavGrid {
+        let mut grid = NavGrid {
             origin,
             nx,
             ny,
             stand,
             crouch,
             radius: body.radius,
+            regions: Vec::new(),
+        };
+        grid.regions = grid.label_regions();
+        grid
+    }
+
+    /// Labels the connected regions of free cells, by the searches' own step.
+    fn label_regions(&self) -> Vec<u32> {
+        let o = PathOptions::GEODESIC;
+        let mut regions = vec![NO_REGION; self.nx * self.ny];
+        let mut next = 0u32;
+        let mut stack = Vec::new();
+        for start in 0..regions.len() {
+            if regions[start] != NO_REGION || !self.free(start, &o) {
+                continue;
+            }
+            regions[start] = next;
+            stack.push(start);
+            while let Some(i) = stack.pop() {
+                for (k, _) in self.neighbours(i, &o) {
+                    if regions[k] == NO_REGION {
+                        regions[k] = next;
+                        stack.push(k);
+                    }
+                }
+            }
+            next += 1;
         }
+        regions
+    }
+
+    /// Whether some path joins cells `a` and `b` (under options no stricter than
+    /// [`PathOptions::GEODESIC`]).
+    pub(crate) fn connected(&self, a: usize, b: usize) -> bool {
+        self.regions[a] != NO_REGION && self.regions[a] == self.regions[b]
     }
 
     /// Grid size in cells (x, y).
@@ -234,6 +276,10 @@ impl NavGrid {
     ) -> Option<(Vec<(f64, f64)>, f64)> {
         let s = self.snap(from.0, from.1, o, 0.6)?;
         let g = self.snap(to.0, to.1, o, 0.6)?;
+        // Regions are those of the most permissive options: a negative margin is wider.
+        if o.margin >= 0.0 && !self.connected(s, g) {
+            return None;
+        }
         let n = self.nx * self.ny;
         let mut cost = vec![f64::INFINITY; n];
         let mut prev = vec![usize::MAX; n];
@@ -338,5 +384,36 @@ mod tests {
         assert!(d > 7.0, "{d}");
         let straight = g.geodesic_distance((1.0, 5.0), (5.0, 5.0)).unwrap();
         assert!((straight - 4.0).abs() < 0.15, "{straight}");
+    }
+
+    #[test]
+    fn a_goal_in_a_closed_room_is_unreachable_by_both_searches() {
+        // The searches filled every reachable cell before saying so (a second for A*
+        // and minutes for Theta* on a 100 m scan); the regions say it at once.
+        let mut s = Scene::empty([0.0, 0.0], [10.0, 10.0]);
+        let wall = |from: [f64; 2], to: [f64; 2]| Wall {
+            from,
+            to,
+            thickness: 0.1,
+            height: 2.5,
+            color: "white".into(),
+            openings: Vec::new(),
+        };
+        s.walls.extend([
+            wall([6.0, 6.0], [9.0, 6.0]),
+            wall([9.0, 6.0], [9.0, 9.0]),
+            wall([9.0, 9.0], [6.0, 9.0]),
+            wall([6.0, 9.0], [6.0, 6.0]),
+        ]);
+        let g = NavGrid::new(&s, &BodyConfig::default());
+        let (outside, inside, also_inside) = ((1.0, 1.0), (7.5, 7.5), (8.0, 7.0));
+        assert_eq!(g.geodesic_distance(outside, inside), None);
+        assert_eq!(g.path(outside, inside, &PathOptions::GEODESIC), None);
+        let d = g.geodesic_distance(inside, also_inside).unwrap();
+        assert!((d - 0.5f64.hypot(0.5)).abs() < 0.05, "{d}");
+        assert!(g.geodesic_distance(outside, (5.0, 1.0)).is_some());
+        let (a, b) = (g.cell(1.0, 1.0).unwrap(), g.cell(7.5, 7.5).unwrap());
+        let index = |(i, j): (usize, usize)| j * g.nx + i;
+        assert!(!g.connected(index(a), index(b)));
     }
 }

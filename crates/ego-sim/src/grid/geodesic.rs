@@ -4,7 +4,8 @@
 //!
 //! Theta* (Nash et al., 2007) searches the grid's free cells and lets a cell take its
 //! parent's parent whenever the straight segment between them stays on free cells, so
-//! a path is a polyline with turns only at obstacle corners. The polyline is then pulled
+//! a path is a polyline with turns only at obstacle corners; in its lazy form (2010),
+//! which checks that segment once per expanded cell instead of once per neighbour. The polyline is then pulled
 //! tight from the exact end points. Line of sight walks every cell a segment crosses
 //! (Amanatides–Woo), both side cells where it passes exactly through a corner. The
 //! result is the shortest path over the free cells within about a cell per corner it
@@ -100,6 +101,9 @@ impl NavGrid {
     ) -> Option<(Vec<(f64, f64)>, f64)> {
         let (s, sp, s_snap) = self.end(from)?;
         let (g, gp, g_snap) = self.end(to)?;
+        if !self.connected(s, g) {
+            return None;
+        }
         let n = self.nx * self.ny;
         let pos = |k: usize| {
             if k == s {
@@ -118,27 +122,38 @@ impl NavGrid {
             f: dist(sp, gp),
             i: s,
         });
+        // Lazy Theta* (Nash, Koenig and Tovey, 2010): a cell takes its expander's parent
+        // on trust, and line of sight is checked once, when the cell is expanded, not for
+        // each of its eight neighbours (35 s for one 100 m path before).
         while let Some(Node { i, .. }) = heap.pop() {
             if closed[i] {
                 continue;
+            }
+            let p = parent[i];
+            if p != i && !self.visible(pos(p), pos(i)) {
+                // No sight to the trusted parent: the best expanded neighbour instead.
+                let best = self
+                    .neighbours(i, &O)
+                    .filter(|&(k, _)| closed[k])
+                    .map(|(k, _)| (cost[k] + dist(pos(k), pos(i)), k))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                let Some((c, k)) = best else { continue };
+                cost[i] = c;
+                parent[i] = k;
             }
             closed[i] = true;
             if i == g {
                 break;
             }
+            let p = parent[i];
             for (k, _) in self.neighbours(i, &O) {
                 if closed[k] {
                     continue;
                 }
-                let p = parent[i];
-                let (via, c) = if self.visible(pos(p), pos(k)) {
-                    (p, cost[p] + dist(pos(p), pos(k)))
-                } else {
-                    (i, cost[i] + dist(pos(i), pos(k)))
-                };
+                let c = cost[p] + dist(pos(p), pos(k));
                 if c < cost[k] {
                     cost[k] = c;
-                    parent[k] = via;
+                    parent[k] = p;
                     heap.push(Node {
                         f: c + dist(pos(k), gp),
                         i: k,
