@@ -104,19 +104,44 @@ fn close(server: &Server, id: &str) -> (u16, Value) {
 }
 
 fn step(server: &Server, id: &str, png: &[u8], t: f64, executed: Option<&str>) -> (u16, Value) {
+    let frame = Frame {
+        body: png,
+        content_type: "image/png",
+        t,
+        executed,
+        role: None,
+    };
+    post(server, id, "steps", &frame)
+}
+
+/// One frame as a step or frame request carries it.
+struct Frame<'a> {
+    body: &'a [u8],
+    content_type: &'a str,
+    t: f64,
+    executed: Option<&'a str>,
+    /// `X-Frame-Role`.
+    role: Option<&'a str>,
+}
+
+/// Posts `frame` to `…/{id}/{route}` (`steps` or `frames`).
+fn post(server: &Server, id: &str, route: &str, frame: &Frame<'_>) -> (u16, Value) {
     let mut headers = vec![
-        ("Content-Type", "image/png".to_string()),
-        ("X-Frame-Time", t.to_string()),
+        ("Content-Type", frame.content_type.to_string()),
+        ("X-Frame-Time", frame.t.to_string()),
     ];
-    if let Some(e) = executed {
+    if let Some(e) = frame.executed {
         headers.push(("X-Executed-Actions", percent(e)));
+    }
+    if let Some(r) = frame.role {
+        headers.push(("X-Frame-Role", r.to_string()));
     }
     http(
         server,
         "POST",
-        &format!("/v1/egoacting/sessions/{id}/steps"),
+        &format!("/v1/egoacting/sessions/{id}/{route}"),
         &headers,
-        png,
+        frame.body,
     )
 }
 
@@ -528,23 +553,14 @@ fn post_frame(
     k: u32,
     role: Option<&str>,
 ) -> (u16, Value) {
-    let mut headers = vec![
-        ("Content-Type", content_type.to_string()),
-        ("X-Frame-Time", f64::from(k).to_string()),
-    ];
-    if k > 0 {
-        headers.push(("X-Executed-Actions", percent(EXECUTED[k as usize % 5])));
-    }
-    if let Some(r) = role {
-        headers.push(("X-Frame-Role", r.to_string()));
-    }
-    http(
-        server,
-        "POST",
-        &format!("/v1/egoacting/sessions/{id}/{route}"),
-        &headers,
+    let frame = Frame {
         body,
-    )
+        content_type,
+        t: f64::from(k),
+        executed: (k > 0).then(|| EXECUTED[k as usize % 5]),
+        role,
+    };
+    post(server, id, route, &frame)
 }
 
 #[test]

@@ -58,6 +58,16 @@ fn config(server: &Server) -> HttpConfig {
     }
 }
 
+/// A loopback address no server listens on yet, for one that restarts on it.
+fn free_addr() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    format!("127.0.0.1:{port}")
+}
+
 /// One step of both clients from frame `k`: even frames are a simulator's pixels, odd
 /// ones a camera's JPEG (the stateless client then sees its decoding, as the agent's
 /// memory does). Returns (stateless text, session text, stateless body bytes).
@@ -142,12 +152,7 @@ fn the_session_policy_decides_as_the_http_policy_over_15_steps() {
 
 #[test]
 fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let addr = format!("127.0.0.1:{port}");
+    let addr = free_addr();
     let first = Server::start_on(&addr, &[]);
     let mut http = HttpPolicy::new(config(&first)).unwrap();
     let mut session = SessionPolicy::new(config(&first)).unwrap();
@@ -188,12 +193,7 @@ fn a_session_lost_in_a_server_restart_is_reopened_with_the_kept_frames() {
 fn regression_a_reopen_that_fails_midway_leaves_no_session_behind() {
     // The half-filled session stayed the client's: the next step's X-Frame-Index
     // matched what it held, and it decided on a context missing frames.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let addr = format!("127.0.0.1:{port}");
+    let addr = free_addr();
     let first = Server::start_on(&addr, &[]);
     let mut session = SessionPolicy::new(config(&first)).unwrap();
     session.begin_episode(1);
