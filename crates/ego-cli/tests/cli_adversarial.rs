@@ -326,6 +326,21 @@ fn regression_max_pixels_is_held_to_a_range() {
 }
 
 #[test]
+fn vision_cache_bytes_is_held_to_a_range() {
+    // 0 turns the cache off; past 2^40, or not a number, is a usage error naming it.
+    for value in ["-1", "1099511627777", "x"] {
+        let flag = format!("--vision-cache-bytes={value}");
+        let o = egoactor(&["serve", "--model-dir", "m", &flag], b"");
+        assert_eq!(o.status.code(), Some(2), "{value}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains("--vision-cache-bytes"),
+            "{value}: {}",
+            text(&o.stderr)
+        );
+    }
+}
+
+#[test]
 fn resting_fsm_modes_and_unknown_loco_services_are_refused_before_anything_is_sent() {
     let dry = [
         "run",
