@@ -69,6 +69,14 @@ fn http(
 }
 
 fn open(server: &Server, instruction: &str) -> String {
+    open_answer(server, instruction)["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// Opens a greedy session and returns the server's whole answer (201).
+fn open_answer(server: &Server, instruction: &str) -> Value {
     let body = json!({"instruction": instruction, "options": {"temperature": 0, "max_tokens": 6}});
     let (status, v) = http(
         server,
@@ -78,7 +86,7 @@ fn open(server: &Server, instruction: &str) -> String {
         body.to_string().as_bytes(),
     );
     assert_eq!(status, 201, "{v}");
-    v["id"].as_str().unwrap().to_string()
+    v
 }
 
 /// `GET` a session's state: (status, body).
@@ -569,25 +577,13 @@ fn a_session_sent_history_images_of_its_older_frames_holds_what_one_sent_whole_f
     // the history images it kept of them (`ego_context::history_image`).
     let server = Server::start(&[]);
     let instruction = "Walk to the red door and say hi";
-    let body = json!({"instruction": instruction, "options": {"temperature": 0, "max_tokens": 6}});
-    let opened = |server: &Server| {
-        let (status, v) = http(
-            server,
-            "POST",
-            "/v1/egoacting/sessions",
-            &[("Content-Type", "application/json".into())],
-            body.to_string().as_bytes(),
-        );
-        assert_eq!(status, 201, "{v}");
-        v
-    };
-    let first = opened(&server);
+    let first = open_answer(&server, instruction);
     assert_eq!(
         first["history_image"],
         json!({"height": 240, "jpeg_quality": 90})
     );
     let whole = first["id"].as_str().unwrap().to_string();
-    let reopened = opened(&server)["id"].as_str().unwrap().to_string();
+    let reopened = open(&server, instruction);
     let options = ImageOptions::default();
     for k in 0..8 {
         let png = large_frame_png(k);
